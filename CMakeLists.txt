@@ -1,0 +1,29 @@
+cmake_minimum_required(VERSION 3.25)
+project(drape VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+# The rollout is bound by matrix-vector products; -march=native gives Eigen AVX-512 kernels
+# (measured in docs/benchmarks.md). Builds meant for other machines set DRAPE_ARCH=x86-64-v3.
+set(DRAPE_ARCH "native" CACHE STRING "value passed to -march (empty: compiler default)")
+option(DRAPE_BUILD_TESTS "build the GoogleTest suite" ON)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(TinyGLTF REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(Threads REQUIRED)
+find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
+find_package(pybind11 CONFIG REQUIRED)
+
+add_subdirectory(core)
+add_subdirectory(bindings)
+if(DRAPE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests/cpp)
+endif()

@@ -1,0 +1,10 @@
+pybind11_add_module(_core
+  main.cpp
+  math.cpp
+  motion.cpp
+  dynamics.cpp
+  io.cpp
+)
+target_link_libraries(_core PRIVATE drape_core)
+# The module lands inside the Python package so `import drape` finds it from the source tree.
+set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_SOURCE_DIR}/python/drape)

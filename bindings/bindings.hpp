@@ -1,0 +1,12 @@
+#pragma once
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+namespace drape {
+
+void bind_motion(pybind11::module_& m);
+void bind_dynamics(pybind11::module_& m);
+void bind_io(pybind11::module_& m);
+void bind_math(pybind11::module_& m);
+
+}  // namespace drape

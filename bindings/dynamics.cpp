@@ -1,0 +1,140 @@
+// Dynamics: pose features, the force networks' weights, batched rollouts.
+#include <pybind11/stl.h>
+
+#include <map>
+#include <optional>
+
+#include "bindings.hpp"
+#include "convert.hpp"
+#include "drape/dynamics/pose_features.hpp"
+#include "drape/dynamics/rollout.hpp"
+
+namespace py = pybind11;
+
+namespace drape {
+namespace {
+
+DynamicsModel from_tensors(const std::map<std::string, FloatArray>& t, double frame_rate) {
+  const auto get = [&](const std::string& name) -> const FloatArray& {
+    const auto it = t.find(name);
+    if (it == t.end()) throw Error("dynamics tensors: '" + name + "' is missing");
+    return it->second;
+  };
+  DynamicsModel m;
+  m.frame_rate = frame_rate;
+  const FloatArray& z_ref = get("z_ref");
+  if (z_ref.ndim() != 1) throw Error("z_ref must be 1-D");
+  m.latent_dim = int(z_ref.shape(0));
+  m.z_ref = to_vector(z_ref, m.latent_dim, "z_ref");
+  m.pose_dim = int(get("feature_mean").size());
+  m.feature_mean = to_vector(get("feature_mean"), m.pose_dim, "feature_mean");
+  m.feature_std = to_vector(get("feature_std"), m.pose_dim, "feature_std");
+  if (t.count("latent_bank")) m.latent_bank = to_matrix(get("latent_bank"), "latent_bank");
+  for (int n = 0; n < 4; ++n) {
+    m.nets[n].positive = n != kPoseForce;
+    for (int l = 0; t.count(std::string(kForceNetNames[n]) + "." + std::to_string(l) + ".weight"); ++l) {
+      const std::string prefix = std::string(kForceNetNames[n]) + "." + std::to_string(l) + ".";
+      Dense d;
+      d.weight = to_matrix(get(prefix + "weight"), prefix + "weight");
+      d.bias = to_vector(get(prefix + "bias"), long(d.weight.rows()), prefix + "bias");
+      m.nets[n].layers.push_back(std::move(d));
+    }
+  }
+  m.validate();
+  return m;
+}
+
+py::dict tensors(const DynamicsModel& m) {
+  py::dict out;
+  const auto vec = [](const Eigen::VectorXf& v) {
+    return from_matrix(MatrixRM(v.transpose()), {py::ssize_t(v.size())});
+  };
+  out["feature_mean"] = vec(m.feature_mean);
+  out["feature_std"] = vec(m.feature_std);
+  out["z_ref"] = vec(m.z_ref);
+  if (m.latent_bank.rows() > 0) out["latent_bank"] = from_matrix(m.latent_bank, {m.latent_bank.rows(), m.latent_bank.cols()});
+  for (int n = 0; n < 4; ++n)
+    for (std::size_t l = 0; l < m.nets[n].layers.size(); ++l) {
+      const std::string prefix = std::string(kForceNetNames[n]) + "." + std::to_string(l) + ".";
+      const Dense& d = m.nets[n].layers[l];
+      out[py::str(prefix + "weight")] = from_matrix(d.weight, {d.weight.rows(), d.weight.cols()});
+      out[py::str(prefix + "bias")] = vec(d.bias);
+    }
+  return out;
+}
+
+py::array_t<float> features_of_rotations(const DoubleArray& rotations, const IntArray& parents,
+                                         const JointGroups& groups, double frame_time,
+                                         std::optional<DoubleArray> reference, std::array<double, 3> up) {
+  if (rotations.ndim() != 3 || rotations.shape(2) != 4)
+    throw Error("rotations must be a (frames, joints, 4) array of w, x, y, z quaternions");
+  const std::vector<Quat> rot = to_quats(rotations);
+  PoseSequence p;
+  p.frames = int(rotations.shape(0));
+  p.joints = int(rotations.shape(1));
+  p.rotations = rot.data();
+  p.parents = to_ints(parents, p.joints, "parents");
+  p.frame_time = frame_time;
+  if (reference) {
+    check_shape(*reference, {p.joints, 4}, "reference");
+    p.reference = to_quats(*reference);
+  }
+  FeatureMatrix f;
+  {
+    py::gil_scoped_release release;
+    f = pose_features(p, groups, Vec3(up[0], up[1], up[2]));
+  }
+  return from_matrix(f, {f.rows(), f.cols()});
+}
+
+py::tuple run_rollout(const DynamicsModel& model, const FloatArray& features, const FloatArray& z0, double pose,
+                      double damping, double spring, int threads) {
+  if (features.ndim() != 2 && features.ndim() != 3)
+    throw Error("features must be (frames, 96) or (batch, frames, 96)");
+  if (z0.ndim() != 2) throw Error("initial states must be a (batch, latent_dim) array");
+  const int feature_batch = features.ndim() == 3 ? int(features.shape(0)) : 1;
+  const int frames = int(features.shape(features.ndim() - 2));
+  const MatrixRM f = Eigen::Map<const MatrixRM>(features.data(), Eigen::Index(feature_batch) * frames,
+                                                features.shape(features.ndim() - 1));
+  const MatrixRM z = to_matrix(z0, "z0");
+  RolloutResult r;
+  {
+    py::gil_scoped_release release;
+    r = rollout(model, f, feature_batch, frames, z, Gains{pose, damping, spring}, threads);
+  }
+  const std::vector<py::ssize_t> shape{r.batch, r.frames, model.latent_dim};
+  return py::make_tuple(from_matrix(r.z, shape), from_matrix(r.v, shape));
+}
+
+}  // namespace
+
+void bind_dynamics(py::module_& m) {
+  m.attr("POSE_FEATURE_COUNT") = kPoseFeatureCount;
+  m.attr("FORCE_NET_NAMES") = py::make_tuple(kForceNetNames[0], kForceNetNames[1], kForceNetNames[2], kForceNetNames[3]);
+  m.def("pose_features", &features_of_rotations, py::arg("rotations"), py::arg("parents"), py::arg("groups"),
+        py::arg("frame_time"), py::arg("reference") = py::none(), py::arg("up") = std::array<double, 3>{0, 1, 0},
+        "(frames, 96) float32 pose features from (frames, joints, 4) local rotations (w, x, y, z).");
+
+  py::class_<DynamicsModel>(m, "DynamicsModel", "Force networks, statistics and reference latent of a dynamics model.")
+      .def_static("from_tensors", &from_tensors, py::arg("tensors"), py::arg("frame_rate"))
+      .def("tensors", &tensors)
+      .def_property_readonly("latent_dim", [](const DynamicsModel& d) { return d.latent_dim; })
+      .def_property_readonly("pose_dim", [](const DynamicsModel& d) { return d.pose_dim; })
+      .def_property_readonly("frame_rate", [](const DynamicsModel& d) { return d.frame_rate; })
+      .def_property_readonly("bank_size", [](const DynamicsModel& d) { return int(d.latent_bank.rows()); })
+      .def_property_readonly("layer_sizes", [](const DynamicsModel& d) {
+        py::dict out;
+        for (int n = 0; n < 4; ++n) {
+          std::vector<long> sizes{long(d.nets[n].layers[0].weight.cols())};
+          for (const auto& l : d.nets[n].layers) sizes.push_back(long(l.weight.rows()));
+          out[kForceNetNames[n]] = sizes;
+        }
+        return out;
+      });
+
+  m.def("rollout", &run_rollout, py::arg("model"), py::arg("features"), py::arg("z0"), py::arg("pose") = 1.0,
+        py::arg("damping") = 1.0, py::arg("spring") = 1.0, py::arg("threads") = 2,
+        "Returns (z, v), each (batch, frames, latent_dim) float32.");
+}
+
+}  // namespace drape

@@ -1,0 +1,16 @@
+// drape._core: the compiled core. One file per core module; this one ties them together.
+#include <pybind11/pybind11.h>
+
+#include "bindings.hpp"
+#include "drape/error.hpp"
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "Drape's compiled core (C++). Use the `drape` package rather than this module directly.";
+  m.attr("__version__") = DRAPE_VERSION;
+  auto error = pybind11::register_exception<drape::Error>(m, "DrapeError", PyExc_ValueError);
+  pybind11::register_exception<drape::NonFiniteError>(m, "NonFiniteError", error.ptr());
+  drape::bind_math(m);
+  drape::bind_motion(m);
+  drape::bind_dynamics(m);
+  drape::bind_io(m);
+}

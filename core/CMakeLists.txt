@@ -1,0 +1,18 @@
+add_library(drape_core STATIC
+  src/math/so3.cpp
+  src/motion/bvh.cpp
+  src/motion/motion.cpp
+  src/motion/joint_groups.cpp
+  src/dynamics/pose_features.cpp
+  src/dynamics/force_net.cpp
+  src/dynamics/rollout.cpp
+  src/io/avatar_file.cpp
+  src/io/glb.cpp
+)
+target_include_directories(drape_core PUBLIC include)
+target_link_libraries(drape_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json)
+target_compile_options(drape_core PRIVATE -Wall -Wextra -Wpedantic)
+if(DRAPE_ARCH)
+  target_compile_options(drape_core PUBLIC -march=${DRAPE_ARCH})
+endif()
+target_compile_definitions(drape_core PUBLIC EIGEN_NO_DEBUG DRAPE_VERSION="${PROJECT_VERSION}")

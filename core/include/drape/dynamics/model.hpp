@@ -1,0 +1,43 @@
+#pragma once
+// The latent dynamics model (paper Sec. 3.3, supplement "Network design for force parameters"):
+// four MLPs predict the pose force g, stiffness kappa, damping c and mass m from
+// [f_pose (standardized); z_{t-1}; v_{t-1}; |v_{t-1}|].
+#include <Eigen/Core>
+#include <array>
+#include <string>
+#include <vector>
+
+namespace drape {
+
+using MatrixRM = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+struct Dense {
+  MatrixRM weight;        // out x in, as torch.nn.Linear stores it
+  Eigen::VectorXf bias;   // out
+};
+
+// Hidden layers use exact (erf) GELU; the last layer is linear, then softplus when positive.
+struct ForceNet {
+  std::vector<Dense> layers;
+  bool positive = false;
+};
+
+enum ForceKind { kPoseForce = 0, kStiffness = 1, kDamping = 2, kMass = 3 };
+inline constexpr std::array<const char*, 4> kForceNetNames{"pose_force", "stiffness", "damping", "mass"};
+
+struct DynamicsModel {
+  int latent_dim = 128;       // d_z
+  int pose_dim = 96;          // d_pose
+  double frame_rate = 30.0;   // the rollout steps one frame at this rate
+  Eigen::VectorXf feature_mean;  // pose_dim: f_pose is standardized before the networks
+  Eigen::VectorXf feature_std;   // pose_dim, > 0
+  Eigen::VectorXf z_ref;         // latent_dim
+  MatrixRM latent_bank;          // N x latent_dim (N may be 0)
+  std::array<ForceNet, 4> nets;  // indexed by ForceKind
+
+  int input_dim() const { return pose_dim + 2 * latent_dim + 1; }
+  // Throws drape::Error naming the first inconsistent or non-finite part.
+  void validate() const;
+};
+
+}  // namespace drape

@@ -1,0 +1,32 @@
+#pragma once
+// Rolls (z, v) forward with the spring-damper update (paper Eq. 10, supplement "User-
+// controllable force scaling"), one frame per step (dt = 1 frame):
+//   a_t = (a_pose g_t - a_damp c_t * v_{t-1} - a_spring kappa_t * (z_{t-1} - z_ref)) / m_t
+//   v_t = v_{t-1} + a_t,   z_t = z_{t-1} + v_t
+// where g, kappa, c, m come from f_pose[t] and (z_{t-1}, v_{t-1}). Frame 0 holds the initial
+// state (z_0, v_0 = 0); frame t >= 1 is the state after the step that reads f_pose[t].
+#include <Eigen/Core>
+
+#include "drape/dynamics/model.hpp"
+
+namespace drape {
+
+struct Gains {
+  double pose = 1.0;     // alpha_pose: response to pose
+  double damping = 1.0;  // alpha_damp
+  double spring = 1.0;   // alpha_spring: stiffness
+};
+
+struct RolloutResult {
+  int batch = 0, frames = 0;
+  MatrixRM z;  // (batch * frames) x latent_dim, batch-major
+  MatrixRM v;
+};
+
+// features: (feature_batch * frames) x pose_dim raw f_pose, feature_batch is 1 (shared by every
+// initial state) or `batch`. z0: batch x latent_dim. Deterministic for the same inputs and any
+// thread count. Throws NonFiniteError with the frame and batch row of the first NaN or inf.
+RolloutResult rollout(const DynamicsModel& model, const MatrixRM& features, int feature_batch, int frames,
+                      const MatrixRM& z0, const Gains& gains, int threads = 2);
+
+}  // namespace drape

@@ -1,0 +1,52 @@
+#include <cmath>
+#include <string>
+
+#include "drape/dynamics/model.hpp"
+#include "drape/error.hpp"
+
+namespace drape {
+namespace {
+
+void check_finite(const float* data, Eigen::Index n, const std::string& what) {
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (!std::isfinite(data[i])) throw Error(what + " holds a non-finite value at index " + std::to_string(i));
+}
+
+}  // namespace
+
+void DynamicsModel::validate() const {
+  if (latent_dim < 1 || latent_dim > 65536) throw Error("latent size " + std::to_string(latent_dim) + " is out of range");
+  if (pose_dim != 96) throw Error("pose feature size is " + std::to_string(pose_dim) + ", Drape's features have 96");
+  if (!(frame_rate > 0) || !std::isfinite(frame_rate) || frame_rate > 10000)
+    throw Error("frame rate " + std::to_string(frame_rate) + " is out of range");
+  if (feature_mean.size() != pose_dim || feature_std.size() != pose_dim)
+    throw Error("pose feature statistics must have " + std::to_string(pose_dim) + " entries");
+  check_finite(feature_mean.data(), feature_mean.size(), "pose feature mean");
+  check_finite(feature_std.data(), feature_std.size(), "pose feature std");
+  if ((feature_std.array() <= 0).any()) throw Error("pose feature std must be positive");
+  if (z_ref.size() != latent_dim) throw Error("z_ref must have " + std::to_string(latent_dim) + " entries");
+  check_finite(z_ref.data(), z_ref.size(), "z_ref");
+  if (latent_bank.rows() > 0 && latent_bank.cols() != latent_dim)
+    throw Error("latent bank rows must have " + std::to_string(latent_dim) + " entries");
+  check_finite(latent_bank.data(), latent_bank.size(), "latent bank");
+  for (int n = 0; n < 4; ++n) {
+    const ForceNet& net = nets[n];
+    const std::string name = std::string("network '") + kForceNetNames[n] + "'";
+    if (net.layers.size() < 1 || net.layers.size() > 64) throw Error(name + " needs between 1 and 64 layers");
+    if (net.positive != (n != kPoseForce)) throw Error(name + " has the wrong output activation");
+    Eigen::Index in = input_dim();
+    for (std::size_t l = 0; l < net.layers.size(); ++l) {
+      const Dense& d = net.layers[l];
+      const std::string layer = name + " layer " + std::to_string(l);
+      if (d.weight.cols() != in)
+        throw Error(layer + " takes " + std::to_string(d.weight.cols()) + " inputs, expected " + std::to_string(in));
+      if (d.weight.rows() < 1 || d.bias.size() != d.weight.rows()) throw Error(layer + " bias does not match its weight");
+      check_finite(d.weight.data(), d.weight.size(), layer + " weight");
+      check_finite(d.bias.data(), d.bias.size(), layer + " bias");
+      in = d.weight.rows();
+    }
+    if (in != latent_dim) throw Error(name + " outputs " + std::to_string(in) + " values, expected " + std::to_string(latent_dim));
+  }
+}
+
+}  // namespace drape

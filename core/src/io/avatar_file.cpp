@@ -1,0 +1,183 @@
+#include "drape/io/avatar_file.hpp"
+
+#include <tiny_gltf.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "drape/error.hpp"
+#include "drape/motion/joint_groups.hpp"
+#include "glb.hpp"
+
+namespace drape {
+namespace {
+
+using nlohmann::json;
+
+constexpr std::size_t kMaxFileBytes = std::size_t(4) << 30;
+
+std::string tensor_name(int net, std::size_t layer, const char* part) {
+  return std::string("dynamics.") + kForceNetNames[net] + "." + std::to_string(layer) + "." + part;
+}
+
+const json& member(const json& obj, const char* key, const std::string& where, const std::string& source) {
+  if (!obj.is_object() || !obj.contains(key)) throw Error(source + ": " + where + " has no '" + key + "'");
+  return obj[key];
+}
+
+long integer(const json& obj, const char* key, const std::string& where, const std::string& source, long lo, long hi) {
+  const json& v = member(obj, key, where, source);
+  if (!v.is_number_integer() || v.get<long>() < lo || v.get<long>() > hi)
+    throw Error(source + ": " + where + "." + key + " must be an integer in [" + std::to_string(lo) + ", " +
+                std::to_string(hi) + "]");
+  return v.get<long>();
+}
+
+std::string text(const json& obj, const char* key) {
+  return obj.is_object() && obj.contains(key) && obj[key].is_string() ? obj[key].get<std::string>() : std::string();
+}
+
+Eigen::VectorXf vector_of(const glb::Tensor& t, long n, const std::string& name, const std::string& source) {
+  if (t.shape.size() != 1 || t.shape[0] != n)
+    throw Error(source + ": tensor '" + name + "' must have shape [" + std::to_string(n) + "]");
+  return Eigen::Map<const Eigen::VectorXf>(t.values.data(), n);
+}
+
+MatrixRM matrix_of(const glb::Tensor& t, const std::string& name, const std::string& source) {
+  if (t.shape.size() != 2) throw Error(source + ": tensor '" + name + "' must be 2-D");
+  return Eigen::Map<const MatrixRM>(t.values.data(), t.shape[0], t.shape[1]);
+}
+
+DynamicsModel read_dynamics(const tinygltf::Model& model, const json& ext, const std::string& source) {
+  const json& d = ext["dynamics"];
+  const json& tensors = member(ext, "tensors", "DRAPE_avatar", source);
+  DynamicsModel m;
+  m.latent_dim = int(integer(d, "latent_dim", "dynamics", source, 1, 65536));
+  m.pose_dim = int(integer(d, "pose_dim", "dynamics", source, 1, 65536));
+  const json& rate = member(d, "frame_rate", "dynamics", source);
+  if (!rate.is_number()) throw Error(source + ": dynamics.frame_rate must be a number");
+  m.frame_rate = rate.get<double>();
+  const json& groups = member(d, "groups", "dynamics", source);
+  if (!groups.is_array() || groups.size() != kGroupNames.size())
+    throw Error(source + ": dynamics.groups must list the 14 joint groups");
+  for (std::size_t g = 0; g < kGroupNames.size(); ++g)
+    if (!groups[g].is_string() || groups[g].get<std::string>() != kGroupNames[g])
+      throw Error(source + ": dynamics.groups[" + std::to_string(g) + "] should be '" + std::string(kGroupNames[g]) +
+                  "'; this file uses a feature layout Drape does not know");
+  const auto tensor = [&](const std::string& name) { return glb::read_tensor(model, tensors, name, source); };
+  m.feature_mean = vector_of(tensor("dynamics.feature_mean"), m.pose_dim, "dynamics.feature_mean", source);
+  m.feature_std = vector_of(tensor("dynamics.feature_std"), m.pose_dim, "dynamics.feature_std", source);
+  m.z_ref = vector_of(tensor("dynamics.z_ref"), m.latent_dim, "dynamics.z_ref", source);
+  if (tensors.contains("dynamics.latent_bank")) m.latent_bank = matrix_of(tensor("dynamics.latent_bank"), "dynamics.latent_bank", source);
+  const json& layers = member(d, "layers", "dynamics", source);
+  for (int n = 0; n < 4; ++n) {
+    ForceNet& net = m.nets[n];
+    net.positive = n != kPoseForce;
+    const long count = integer(layers, kForceNetNames[n], "dynamics.layers", source, 1, 64);
+    for (long l = 0; l < count; ++l) {
+      Dense dense;
+      const std::string w = tensor_name(n, std::size_t(l), "weight"), b = tensor_name(n, std::size_t(l), "bias");
+      dense.weight = matrix_of(tensor(w), w, source);
+      const glb::Tensor bias = tensor(b);
+      dense.bias = vector_of(bias, dense.weight.rows(), b, source);
+      net.layers.push_back(std::move(dense));
+    }
+  }
+  try {
+    m.validate();
+  } catch (const Error& e) {
+    throw Error(source + ": " + e.what());
+  }
+  return m;
+}
+
+}  // namespace
+
+Avatar parse_avatar(const std::vector<unsigned char>& bytes, const std::string& source) {
+  tinygltf::Model model;
+  const json ext = glb::parse(bytes, source, model);
+  const long version = integer(ext, "format_version", "DRAPE_avatar", source, 0, 1L << 30);
+  if (version != kAvatarFormatVersion)
+    throw Error(source + ": avatar format version " + std::to_string(version) + " is not supported (this Drape reads " +
+                std::to_string(kAvatarFormatVersion) + ")");
+  Avatar a;
+  const json& p = member(ext, "provenance", "DRAPE_avatar", source);
+  if (!p.is_object() || !p.contains("trained") || !p["trained"].is_boolean())
+    throw Error(source + ": provenance must say whether the model is trained");
+  a.provenance.trained = p["trained"].get<bool>();
+  a.provenance.trained_on = text(p, "trained_on");
+  a.provenance.command = text(p, "command");
+  a.provenance.created = text(p, "created");
+  a.provenance.drape_version = text(p, "drape_version");
+  a.provenance.note = text(p, "note");
+  if (ext.contains("dynamics")) a.dynamics = read_dynamics(model, ext, source);
+  return a;
+}
+
+Avatar read_avatar(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) throw Error(path + ": no such file");
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) throw Error(path + ": cannot read file size");
+  if (size > kMaxFileBytes) throw Error(path + ": larger than 4 GiB; not an avatar file");
+  std::ifstream in(path, std::ios::binary);
+  std::vector<unsigned char> bytes(size);
+  in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size));
+  if (!in) throw Error(path + ": read failed");
+  return parse_avatar(bytes, path);
+}
+
+std::vector<unsigned char> serialize_avatar(const Avatar& a) {
+  glb::Writer w;
+  json ext = {{"format_version", kAvatarFormatVersion},
+              {"provenance",
+               {{"trained", a.provenance.trained},
+                {"trained_on", a.provenance.trained_on},
+                {"command", a.provenance.command},
+                {"created", a.provenance.created},
+                {"drape_version", a.provenance.drape_version},
+                {"note", a.provenance.note}}}};
+  if (a.dynamics) {
+    const DynamicsModel& m = *a.dynamics;
+    m.validate();
+    json layers = json::object();
+    for (int n = 0; n < 4; ++n) layers[kForceNetNames[n]] = m.nets[n].layers.size();
+    ext["dynamics"] = {{"latent_dim", m.latent_dim},
+                       {"pose_dim", m.pose_dim},
+                       {"frame_rate", m.frame_rate},
+                       {"groups", std::vector<std::string>(kGroupNames.begin(), kGroupNames.end())},
+                       {"hidden_activation", "gelu"},
+                       {"layers", layers}};
+    w.add_tensor("dynamics.feature_mean", {m.pose_dim}, m.feature_mean.data());
+    w.add_tensor("dynamics.feature_std", {m.pose_dim}, m.feature_std.data());
+    w.add_tensor("dynamics.z_ref", {m.latent_dim}, m.z_ref.data());
+    if (m.latent_bank.rows() > 0)
+      w.add_tensor("dynamics.latent_bank", {long(m.latent_bank.rows()), long(m.latent_bank.cols())}, m.latent_bank.data());
+    for (int n = 0; n < 4; ++n)
+      for (std::size_t l = 0; l < m.nets[n].layers.size(); ++l) {
+        const Dense& d = m.nets[n].layers[l];
+        w.add_tensor(tensor_name(n, l, "weight"), {long(d.weight.rows()), long(d.weight.cols())}, d.weight.data());
+        w.add_tensor(tensor_name(n, l, "bias"), {long(d.bias.size())}, d.bias.data());
+      }
+  }
+  return w.finish(std::move(ext), std::string("Drape ") + DRAPE_VERSION);
+}
+
+void write_avatar(const std::string& path, const Avatar& avatar) {
+  const std::vector<unsigned char> bytes = serialize_avatar(avatar);
+  const std::string tmp = path + ".tmp-drape";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw Error(path + ": cannot open for writing");
+    out.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
+    if (!out) throw Error(path + ": write failed");
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    throw Error(path + ": cannot replace file");
+  }
+}
+
+}  // namespace drape

@@ -1,0 +1,241 @@
+#define TINYGLTF_IMPLEMENTATION
+#define TINYGLTF_NO_STB_IMAGE
+#define TINYGLTF_NO_STB_IMAGE_WRITE
+#define TINYGLTF_NO_EXTERNAL_IMAGE
+#include "glb.hpp"
+
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <sstream>
+#include <tiny_gltf.h>
+
+#include "drape/error.hpp"
+
+namespace drape::glb {
+namespace {
+
+constexpr std::uint32_t kMagic = 0x46546C67;  // "glTF"
+constexpr std::uint32_t kJsonChunk = 0x4E4F534A;
+constexpr std::uint32_t kBinChunk = 0x004E4942;
+constexpr const char* kExtension = "DRAPE_avatar";
+constexpr int kMaxJsonDepth = 64;
+
+std::uint32_t u32(const unsigned char* p) {
+  std::uint32_t v;
+  std::memcpy(&v, p, 4);
+  return v;
+}
+
+[[noreturn]] void fail(const std::string& source, const std::string& msg) { throw Error(source + ": " + msg); }
+
+void check_container(const std::vector<unsigned char>& b, const std::string& source) {
+  if (b.size() < 20) fail(source, "not a glTF binary file (only " + std::to_string(b.size()) + " bytes)");
+  if (u32(b.data()) != kMagic) fail(source, "not a glTF binary file (wrong magic bytes)");
+  if (u32(b.data() + 4) != 2) fail(source, "glTF container version " + std::to_string(u32(b.data() + 4)) + ", expected 2");
+  if (u32(b.data() + 8) != b.size())
+    fail(source, "file is " + std::to_string(b.size()) + " bytes but its header declares " +
+                     std::to_string(u32(b.data() + 8)) + " (truncated or padded)");
+  std::size_t at = 12;
+  int chunk = 0;
+  while (at < b.size()) {
+    if (b.size() - at < 8) fail(source, "chunk header cut short at byte " + std::to_string(at));
+    const std::size_t len = u32(b.data() + at), type = u32(b.data() + at + 4);
+    if (len > b.size() - at - 8) fail(source, "chunk " + std::to_string(chunk) + " runs past the end of the file");
+    if (chunk == 0 && type != kJsonChunk) fail(source, "first chunk is not JSON");
+    if (chunk == 1 && type != kBinChunk) fail(source, "second chunk is not BIN");
+    if (chunk == 0) {
+      // nlohmann's parser recurses; bound the nesting so a hostile file cannot exhaust the stack.
+      int depth = 0;
+      bool in_string = false;
+      for (std::size_t i = at + 8; i < at + 8 + len; ++i) {
+        const unsigned char c = b[i];
+        if (in_string) {
+          if (c == '\\') ++i;
+          else if (c == '"') in_string = false;
+        } else if (c == '"') {
+          in_string = true;
+        } else if (c == '{' || c == '[') {
+          if (++depth > kMaxJsonDepth) fail(source, "JSON nests deeper than " + std::to_string(kMaxJsonDepth));
+        } else if (c == '}' || c == ']') {
+          --depth;
+        }
+      }
+    }
+    at += 8 + len;
+    ++chunk;
+  }
+}
+
+nlohmann::json to_json(const tinygltf::Value& v) {
+  switch (v.Type()) {
+    case tinygltf::BOOL_TYPE: return v.Get<bool>();
+    case tinygltf::INT_TYPE: return v.Get<int>();
+    case tinygltf::REAL_TYPE: return v.Get<double>();
+    case tinygltf::STRING_TYPE: return v.Get<std::string>();
+    case tinygltf::ARRAY_TYPE: {
+      nlohmann::json a = nlohmann::json::array();
+      for (std::size_t i = 0; i < v.ArrayLen(); ++i) a.push_back(to_json(v.Get(int(i))));
+      return a;
+    }
+    case tinygltf::OBJECT_TYPE: {
+      nlohmann::json o = nlohmann::json::object();
+      for (const auto& key : v.Keys()) o[key] = to_json(v.Get(key));
+      return o;
+    }
+    default: return nullptr;
+  }
+}
+
+tinygltf::Value to_value(const nlohmann::json& j) {
+  if (j.is_boolean()) return tinygltf::Value(j.get<bool>());
+  if (j.is_number_integer()) return tinygltf::Value(j.get<int>());
+  if (j.is_number()) return tinygltf::Value(j.get<double>());
+  if (j.is_string()) return tinygltf::Value(j.get<std::string>());
+  if (j.is_array()) {
+    tinygltf::Value::Array a;
+    for (const auto& e : j) a.push_back(to_value(e));
+    return tinygltf::Value(std::move(a));
+  }
+  if (j.is_object()) {
+    tinygltf::Value::Object o;
+    for (const auto& [k, e] : j.items()) o[k] = to_value(e);
+    return tinygltf::Value(std::move(o));
+  }
+  return tinygltf::Value();
+}
+
+bool refuse_file_exists(const std::string&, void*) { return false; }
+std::string keep_path(const std::string& p, void*) { return p; }
+bool refuse_read(std::vector<unsigned char>*, std::string* err, const std::string& path, void*) {
+  if (err) *err = "external file '" + path + "' refused: an avatar file must be self-contained";
+  return false;
+}
+bool refuse_write(std::string*, const std::string&, const std::vector<unsigned char>&, void*) { return false; }
+// Images stay encoded; whatever later needs them decodes them through OpenImageIO.
+bool keep_image(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int, void*) {
+  return true;
+}
+
+}  // namespace
+
+std::string checksum(const unsigned char* data, std::size_t n) {
+  std::uint64_t h = 0xcbf29ce484222325ull;
+  for (std::size_t i = 0; i < n; ++i) h = (h ^ data[i]) * 0x100000001b3ull;
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+  return std::string("fnv1a64:") + hex;
+}
+
+nlohmann::json parse(const std::vector<unsigned char>& bytes, const std::string& source, tinygltf::Model& model) {
+  check_container(bytes, source);
+  tinygltf::TinyGLTF loader;
+  loader.SetFsCallbacks({refuse_file_exists, keep_path, refuse_read, refuse_write, nullptr});
+  loader.SetImageLoader(keep_image, nullptr);
+  std::string err, warn;
+  bool ok = false;
+  try {
+    ok = loader.LoadBinaryFromMemory(&model, &err, &warn, bytes.data(), unsigned(bytes.size()), "");
+  } catch (const std::exception& e) {
+    fail(source, std::string("malformed glTF: ") + e.what());
+  }
+  if (!ok) fail(source, "malformed glTF: " + (err.empty() ? std::string("parser gave no reason") : err));
+  const auto it = model.extensions.find(kExtension);
+  if (it == model.extensions.end()) fail(source, "no DRAPE_avatar extension: a glTF file, but not a Drape avatar");
+  nlohmann::json ext = to_json(it->second);
+  if (!ext.is_object()) fail(source, "DRAPE_avatar extension is not an object");
+  // The checksum covers the binary chunk, so flipped bits in tensors are caught.
+  if (!ext.contains("checksum") || !ext["checksum"].is_string()) fail(source, "DRAPE_avatar has no checksum");
+  const std::vector<unsigned char> empty;
+  const auto& bin = model.buffers.empty() ? empty : model.buffers[0].data;
+  if (ext["checksum"].get<std::string>() != checksum(bin.data(), bin.size()))
+    fail(source, "checksum mismatch: the binary chunk is corrupted");
+  return ext;
+}
+
+Tensor read_tensor(const tinygltf::Model& model, const nlohmann::json& tensors, const std::string& name,
+                   const std::string& source) {
+  const std::string what = "tensor '" + name + "'";
+  if (!tensors.is_object() || !tensors.contains(name)) fail(source, what + " is missing");
+  const auto& entry = tensors[name];
+  if (!entry.is_object() || !entry.contains("accessor") || !entry["accessor"].is_number_integer() ||
+      !entry.contains("shape") || !entry["shape"].is_array())
+    fail(source, what + " needs an integer 'accessor' and a 'shape' array");
+  Tensor t;
+  std::size_t numel = 1;
+  for (const auto& d : entry["shape"]) {
+    if (!d.is_number_integer() || d.get<long>() < 1 || d.get<long>() > (1L << 31))
+      fail(source, what + " has an invalid dimension in its shape");
+    t.shape.push_back(d.get<long>());
+    numel *= std::size_t(d.get<long>());
+    if (numel > (std::size_t(1) << 32)) fail(source, what + " is absurdly large");
+  }
+  const long index = entry["accessor"].get<long>();
+  if (index < 0 || std::size_t(index) >= model.accessors.size()) fail(source, what + " names accessor " + std::to_string(index) + ", which does not exist");
+  const tinygltf::Accessor& acc = model.accessors[std::size_t(index)];
+  if (acc.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT || acc.type != TINYGLTF_TYPE_SCALAR || acc.normalized)
+    fail(source, what + " must be a float32 SCALAR accessor");
+  if (acc.sparse.isSparse) fail(source, what + " must not be sparse");
+  if (acc.count != numel)
+    fail(source, what + " holds " + std::to_string(acc.count) + " values but its shape needs " + std::to_string(numel));
+  if (acc.bufferView < 0 || std::size_t(acc.bufferView) >= model.bufferViews.size())
+    fail(source, what + " has no valid buffer view");
+  const tinygltf::BufferView& view = model.bufferViews[std::size_t(acc.bufferView)];
+  if (view.buffer != 0 || model.buffers.empty()) fail(source, what + " must live in the file's binary chunk");
+  if (view.byteStride != 0 && view.byteStride != 4) fail(source, what + " must be tightly packed");
+  const auto& data = model.buffers[0].data;
+  const std::size_t bytes = numel * 4;
+  if (view.byteOffset > data.size() || view.byteLength > data.size() - view.byteOffset)
+    fail(source, what + ": its buffer view runs past the end of the buffer");
+  if (acc.byteOffset > view.byteLength || bytes > view.byteLength - acc.byteOffset)
+    fail(source, what + ": its accessor runs past the end of its buffer view");
+  t.values.resize(numel);
+  std::memcpy(t.values.data(), data.data() + view.byteOffset + acc.byteOffset, bytes);
+  for (std::size_t i = 0; i < numel; ++i)
+    if (!std::isfinite(t.values[i])) fail(source, what + " holds a non-finite value at index " + std::to_string(i));
+  return t;
+}
+
+void Writer::add_tensor(const std::string& name, std::vector<long> shape, const float* values) {
+  std::size_t count = 1;
+  for (long d : shape) count *= std::size_t(d);
+  const std::size_t offset = bin_.size();
+  bin_.resize(offset + count * 4);
+  std::memcpy(bin_.data() + offset, values, count * 4);
+  tensors_[name] = {{"accessor", views_.size()}, {"shape", shape}};
+  views_.push_back({offset, count * 4, count});
+}
+
+std::vector<unsigned char> Writer::finish(nlohmann::json extension, const std::string& generator) {
+  tinygltf::Model model;
+  model.asset.version = "2.0";
+  model.asset.generator = generator;
+  tinygltf::Buffer buffer;
+  buffer.data = bin_;
+  model.buffers.push_back(std::move(buffer));
+  for (const View& v : views_) {
+    tinygltf::BufferView bv;
+    bv.buffer = 0;
+    bv.byteOffset = v.offset;
+    bv.byteLength = v.bytes;
+    model.bufferViews.push_back(bv);
+    tinygltf::Accessor acc;
+    acc.bufferView = int(model.bufferViews.size() - 1);
+    acc.byteOffset = 0;
+    acc.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+    acc.type = TINYGLTF_TYPE_SCALAR;
+    acc.count = v.count;
+    model.accessors.push_back(acc);
+  }
+  extension["tensors"] = tensors_;
+  extension["checksum"] = checksum(bin_.data(), bin_.size());
+  model.extensions[kExtension] = to_value(extension);
+  model.extensionsUsed.push_back(kExtension);
+  std::ostringstream out;
+  tinygltf::TinyGLTF writer;
+  if (!writer.WriteGltfSceneToStream(&model, out, false, true)) throw Error("could not encode the glTF file");
+  const std::string s = out.str();
+  return std::vector<unsigned char>(s.begin(), s.end());
+}
+
+}  // namespace drape::glb

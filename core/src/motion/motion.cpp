@@ -1,0 +1,67 @@
+#include "drape/motion/motion.hpp"
+
+#include <cmath>
+#include <string>
+
+#include "drape/error.hpp"
+
+namespace drape {
+
+int Skeleton::find(const std::string& name) const {
+  for (int j = 0; j < joint_count(); ++j)
+    if (joint_names[j] == name) return j;
+  return -1;
+}
+
+void Motion::validate() const {
+  const std::size_t n = std::size_t(frames) * joints();
+  if (frames < 1) throw Error("motion has no frames");
+  if (joints() < 1) throw Error("motion has no joints");
+  if (skeleton.parents.size() != std::size_t(joints()) || skeleton.offsets.size() != std::size_t(joints()))
+    throw Error("skeleton arrays disagree on the joint count");
+  for (int j = 0; j < joints(); ++j)
+    if (skeleton.parents[j] >= j || skeleton.parents[j] < -1)
+      throw Error("joint '" + skeleton.joint_names[j] + "' has a parent that does not precede it");
+  if (rotations.size() != n || translations.size() != n)
+    throw Error("motion arrays hold " + std::to_string(rotations.size()) + " rotations for " +
+                std::to_string(frames) + " frames x " + std::to_string(joints()) + " joints");
+  if (!(frame_time > 0) || !std::isfinite(frame_time)) throw Error("frame time must be positive and finite");
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!rotations[i].coeffs().allFinite() || !translations[i].allFinite())
+      throw Error("non-finite value at frame " + std::to_string(i / joints()) + ", joint '" +
+                  skeleton.joint_names[i % joints()] + "'");
+    if (std::abs(rotations[i].squaredNorm() - 1.0) > 1e-3)
+      throw Error("rotation at frame " + std::to_string(i / joints()) + ", joint '" +
+                  skeleton.joint_names[i % joints()] + "' is not a unit quaternion");
+  }
+}
+
+Motion resample(const Motion& motion, double fps) {
+  motion.validate();
+  if (!(fps > 0) || !std::isfinite(fps) || fps > 10000) throw Error("target frame rate must be in (0, 10000]");
+  const double duration = motion.duration();
+  // A small tolerance keeps 120 -> 30 fps from losing the last frame to rounding.
+  const long out_frames = long(std::floor(duration * fps + 1e-6)) + 1;
+  if (out_frames > 50'000'000 / std::max(1, motion.joints()))
+    throw Error("resampling to " + std::to_string(fps) + " fps gives too many frames");
+  Motion out;
+  out.skeleton = motion.skeleton;
+  out.frame_time = 1.0 / fps;
+  out.frames = int(out_frames);
+  const int J = motion.joints();
+  out.rotations.resize(std::size_t(out.frames) * J);
+  out.translations.resize(std::size_t(out.frames) * J);
+  for (int k = 0; k < out.frames; ++k) {
+    const double src = std::min(k / fps / motion.frame_time, double(motion.frames - 1));
+    const int f0 = int(std::floor(src));
+    const int f1 = std::min(f0 + 1, motion.frames - 1);
+    const double u = src - f0;
+    for (int j = 0; j < J; ++j) {
+      out.rotations[std::size_t(k) * J + j] = motion.rotation(f0, j).slerp(u, motion.rotation(f1, j)).normalized();
+      out.translations[std::size_t(k) * J + j] = (1 - u) * motion.translation(f0, j) + u * motion.translation(f1, j);
+    }
+  }
+  return out;
+}
+
+}  // namespace drape

@@ -1,0 +1,13 @@
+find_package(GTest REQUIRED)
+add_executable(drape_tests
+  test_so3.cpp
+  test_bvh.cpp
+  test_joint_groups.cpp
+  test_pose_features.cpp
+  test_rollout.cpp
+  test_avatar_file.cpp
+)
+target_link_libraries(drape_tests PRIVATE drape_core GTest::gtest_main)
+target_compile_definitions(drape_tests PRIVATE DRAPE_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+include(GoogleTest)
+gtest_discover_tests(drape_tests)
