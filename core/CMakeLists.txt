@@ -5,6 +5,7 @@ add_library(drape_core STATIC
   src/motion/joint_groups.cpp
   src/dynamics/pose_features.cpp
   src/dynamics/force_net.cpp
+  src/dynamics/dense_kernel.cpp
   src/dynamics/rollout.cpp
   src/io/avatar_file.cpp
   src/io/glb.cpp

@@ -8,6 +8,7 @@ add_executable(drape_tests
   test_avatar_file.cpp
 )
 target_link_libraries(drape_tests PRIVATE drape_core GTest::gtest_main)
+target_link_libraries(drape_tests PRIVATE nlohmann_json::nlohmann_json)
 target_compile_definitions(drape_tests PRIVATE DRAPE_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 include(GoogleTest)
 gtest_discover_tests(drape_tests)

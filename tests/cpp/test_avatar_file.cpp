@@ -1,1 +1,174 @@
 #include <gtest/gtest.h>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "../../core/src/io/glb.hpp"
+#include "drape/error.hpp"
+#include "drape/io/avatar_file.hpp"
+#include "drape/motion/joint_groups.hpp"
+
+using namespace drape;
+
+namespace {
+
+DynamicsModel model(int d_z = 8, int width = 16, int bank = 3) {
+  std::mt19937 rng(3);
+  std::normal_distribution<float> n(0, 0.2f);
+  const auto fill = [&](auto& m) {
+    for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = n(rng);
+  };
+  DynamicsModel m;
+  m.latent_dim = d_z;
+  m.frame_rate = 25;
+  m.feature_mean = Eigen::VectorXf::Zero(96);
+  fill(m.feature_mean);
+  m.feature_std = Eigen::VectorXf::Constant(96, 0.5f);
+  m.z_ref = Eigen::VectorXf(d_z);
+  fill(m.z_ref);
+  m.latent_bank = MatrixRM(bank, d_z);
+  fill(m.latent_bank);
+  for (int k = 0; k < 4; ++k) {
+    m.nets[k].positive = k != kPoseForce;
+    for (auto [o, i] : std::vector<std::pair<int, int>>{{width, m.input_dim()}, {width, width}, {d_z, width}}) {
+      Dense d{MatrixRM(o, i), Eigen::VectorXf(o)};
+      fill(d.weight);
+      fill(d.bias);
+      m.nets[k].layers.push_back(d);
+    }
+  }
+  return m;
+}
+
+Avatar avatar() {
+  Avatar a;
+  a.provenance.trained = true;
+  a.provenance.trained_on = "unit test";
+  a.provenance.command = "test";
+  a.dynamics = model();
+  return a;
+}
+
+std::string error_of(const std::vector<unsigned char>& bytes) {
+  try {
+    parse_avatar(bytes, "test.glb");
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// A file with a hand-made DRAPE_avatar extension, for the reader's checks past the checksum.
+std::vector<unsigned char> crafted(nlohmann::json ext, int tensor_len = 96) {
+  glb::Writer w;
+  std::vector<float> values(std::size_t(tensor_len), 1.0f);
+  w.add_tensor("dynamics.feature_mean", {tensor_len}, values.data());
+  return w.finish(std::move(ext), "test");
+}
+
+}  // namespace
+
+TEST(AvatarFile, RoundTripsEveryTensorAndTheProvenance) {
+  const Avatar a = avatar();
+  const auto path = std::filesystem::temp_directory_path() / "drape_roundtrip.glb";
+  write_avatar(path.string(), a);
+  const Avatar b = read_avatar(path.string());
+  EXPECT_TRUE(b.provenance.trained);
+  EXPECT_EQ(b.provenance.trained_on, "unit test");
+  ASSERT_TRUE(b.dynamics);
+  EXPECT_EQ(b.dynamics->frame_rate, 25);
+  EXPECT_EQ(b.dynamics->z_ref, a.dynamics->z_ref);
+  EXPECT_EQ(b.dynamics->latent_bank, a.dynamics->latent_bank);
+  for (int k = 0; k < 4; ++k)
+    for (std::size_t l = 0; l < 3; ++l) {
+      EXPECT_EQ(b.dynamics->nets[k].layers[l].weight, a.dynamics->nets[k].layers[l].weight);
+      EXPECT_EQ(b.dynamics->nets[k].layers[l].bias, a.dynamics->nets[k].layers[l].bias);
+    }
+  std::filesystem::remove(path);
+}
+
+TEST(AvatarFile, IsAGltfBinary) {
+  const auto bytes = serialize_avatar(avatar());
+  ASSERT_GT(bytes.size(), 20u);
+  EXPECT_EQ(std::string(bytes.begin(), bytes.begin() + 4), "glTF");
+  std::uint32_t json_len;
+  std::memcpy(&json_len, bytes.data() + 12, 4);
+  const auto json = nlohmann::json::parse(bytes.begin() + 20, bytes.begin() + 20 + json_len);
+  EXPECT_EQ(json["asset"]["version"], "2.0");
+  EXPECT_EQ(json["extensionsUsed"][0], "DRAPE_avatar");
+}
+
+TEST(AvatarFile, EveryTruncationIsRejected) {
+  const auto bytes = serialize_avatar(avatar());
+  for (std::size_t n = 0; n < bytes.size(); n += std::max<std::size_t>(1, bytes.size() / 997)) {
+    const std::vector<unsigned char> cut(bytes.begin(), bytes.begin() + long(n));
+    EXPECT_NE(error_of(cut), "") << n;
+  }
+}
+
+TEST(AvatarFile, EveryFlippedByteIsRejected) {
+  const auto bytes = serialize_avatar(avatar());
+  std::mt19937 rng(11);
+  for (std::size_t i = 0; i < bytes.size(); i += std::max<std::size_t>(1, bytes.size() / 1500)) {
+    std::vector<unsigned char> bad = bytes;
+    bad[i] ^= static_cast<unsigned char>(1u << (rng() % 8));
+    EXPECT_NE(error_of(bad), "") << "byte " << i;
+  }
+}
+
+TEST(AvatarFile, RejectsWhatIsNotAnAvatar) {
+  EXPECT_NE(error_of({}).find("not a glTF binary"), std::string::npos);
+  const std::string text = "{\"asset\": {\"version\": \"2.0\"}}";
+  EXPECT_NE(error_of(std::vector<unsigned char>(text.begin(), text.end())).find("not a glTF binary"), std::string::npos);
+  EXPECT_NE(error_of(crafted(nlohmann::json::object())).find("format_version"), std::string::npos);
+  EXPECT_NE(error_of(crafted({{"format_version", 99}, {"provenance", {{"trained", false}}}})).find("version 99"),
+            std::string::npos);
+  EXPECT_NE(error_of(crafted({{"format_version", 1}})).find("provenance"), std::string::npos);
+}
+
+TEST(AvatarFile, RejectsMismatchedTensors) {
+  nlohmann::json dyn = {{"latent_dim", 8}, {"pose_dim", 96}, {"frame_rate", 30}, {"layers", {}}};
+  std::vector<std::string> groups(kGroupNames.begin(), kGroupNames.end());
+  dyn["groups"] = groups;
+  const nlohmann::json base = {{"format_version", 1}, {"provenance", {{"trained", false}}}, {"dynamics", dyn}};
+  // feature_mean has 95 values where 96 are needed.
+  const std::string short_tensor = error_of(crafted(base, 95));
+  EXPECT_NE(short_tensor.find("dynamics.feature_mean"), std::string::npos) << short_tensor;
+  // feature_std is not there at all.
+  const std::string missing = error_of(crafted(base));
+  EXPECT_NE(missing.find("'dynamics.feature_std' is missing"), std::string::npos) << missing;
+  nlohmann::json reordered = base;
+  std::swap(reordered["dynamics"]["groups"][0], reordered["dynamics"]["groups"][1]);
+  EXPECT_NE(error_of(crafted(reordered)).find("feature layout"), std::string::npos);
+}
+
+TEST(AvatarFile, HostileJsonNestingIsRefused) {
+  auto bytes = serialize_avatar(avatar());
+  // Replace the start of the JSON chunk's content with deep nesting of the same length.
+  const std::size_t len = std::min<std::size_t>(200, bytes.size() - 20);
+  for (std::size_t i = 0; i < len; ++i) bytes[20 + i] = '[';
+  EXPECT_NE(error_of(bytes).find("nests deeper"), std::string::npos);
+}
+
+TEST(AvatarFile, WritingInvalidModelsLeavesTheOldFile) {
+  const auto path = (std::filesystem::temp_directory_path() / "drape_keep.glb").string();
+  write_avatar(path, avatar());
+  const auto before = std::filesystem::file_size(path);
+  Avatar bad = avatar();
+  bad.dynamics->z_ref[0] = std::nanf("");
+  EXPECT_THROW(write_avatar(path, bad), Error);
+  EXPECT_EQ(std::filesystem::file_size(path), before);
+  EXPECT_TRUE(read_avatar(path).dynamics);
+  std::filesystem::remove(path);
+}
+
+TEST(AvatarFile, MissingFileNamesThePath) {
+  try {
+    read_avatar("/nonexistent/a.glb");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/a.glb"), std::string::npos);
+  }
+}

@@ -1,1 +1,180 @@
 #include <gtest/gtest.h>
+
+#include <random>
+#include <unsupported/Eigen/MatrixFunctions>
+
+#include "drape/dynamics/dense_kernel.hpp"
+#include "drape/dynamics/rollout.hpp"
+#include "drape/error.hpp"
+
+using namespace drape;
+
+namespace {
+
+std::mt19937 rng(7);
+
+MatrixRM random_matrix(int rows, int cols, float scale) {
+  std::normal_distribution<float> n(0, scale);
+  MatrixRM m(rows, cols);
+  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = n(rng);
+  return m;
+}
+
+// A small model; with `constant` the last layers ignore their input, so g, kappa, c, m are the
+// constants given (kappa, c, m through softplus, as the model applies it).
+DynamicsModel small_model(int d_z, bool constant, Eigen::Vector4f outputs = {0.3f, -2.0f, -1.0f, 0.5f}) {
+  DynamicsModel m;
+  m.latent_dim = d_z;
+  m.feature_mean = Eigen::VectorXf::Zero(96);
+  m.feature_std = Eigen::VectorXf::Ones(96);
+  m.z_ref = Eigen::VectorXf::LinSpaced(d_z, -1, 1);
+  for (int n = 0; n < 4; ++n) {
+    ForceNet& net = m.nets[n];
+    net.positive = n != kPoseForce;
+    const std::vector<int> dims{m.input_dim(), 24, 24, 24, d_z};
+    for (std::size_t l = 0; l + 1 < dims.size(); ++l) {
+      Dense d;
+      d.weight = random_matrix(dims[l + 1], dims[l], 0.3f / std::sqrt(float(dims[l])));
+      d.bias = random_matrix(dims[l + 1], 1, 0.1f);
+      net.layers.push_back(d);
+    }
+    Dense& last = net.layers.back();
+    if (constant) last.weight.setZero();
+    last.bias.setConstant(outputs[n]);
+    if (!constant) last.weight *= 0.1f;
+  }
+  return m;
+}
+
+float softplus(float x) { return std::log1p(std::exp(x)); }
+
+MatrixRM random_features(int frames) { return random_matrix(frames, 96, 1.0f); }
+
+}  // namespace
+
+TEST(Rollout, MatchesTheClosedFormLinearRecurrence) {
+  const Eigen::Vector4f out{0.3f, -2.0f, -1.0f, 0.5f};
+  const DynamicsModel m = small_model(6, true, out);
+  const double g = out[0], kappa = softplus(out[1]), c = softplus(out[2]), mass = softplus(out[3]);
+  const int T = 200;
+  MatrixRM z0 = random_matrix(1, 6, 1.0f);
+  for (const Gains gains : {Gains{}, Gains{2.0, 0.5, 1.5}, Gains{0.0, 1.0, 3.0}}) {
+    const RolloutResult r = rollout(m, random_features(T), 1, T, z0, gains);
+    // Per dimension, x_t = (z_t - z*, v_t) obeys x_t = A x_{t-1}: x_t = A^t x_0.
+    const double s = gains.spring * kappa / mass, d = gains.damping * c / mass;
+    Eigen::Matrix2d A;
+    A << 1 - s, 1 - d, -s, 1 - d;
+    for (int dim = 0; dim < 6; ++dim) {
+      const double z_star = m.z_ref[dim] + gains.pose * g / (gains.spring * kappa);
+      const Eigen::Vector2d x0(z0(0, dim) - z_star, 0.0);
+      for (int t : {1, 2, 10, 57, 199}) {
+        const Eigen::Matrix2d At = A.pow(double(t));
+        const Eigen::Vector2d x = At * x0;
+        EXPECT_NEAR(r.z(t, dim), x[0] + z_star, 2e-4 * (1 + std::abs(z_star))) << dim << " " << t;
+        EXPECT_NEAR(r.v(t, dim), x[1], 2e-4) << dim << " " << t;
+      }
+    }
+  }
+}
+
+TEST(Rollout, FrameZeroHoldsTheInitialState) {
+  const DynamicsModel m = small_model(5, false);
+  const MatrixRM z0 = random_matrix(2, 5, 1.0f);
+  const RolloutResult r = rollout(m, random_features(4), 1, 4, z0, Gains{});
+  EXPECT_EQ(r.z.row(0), z0.row(0));
+  EXPECT_EQ(r.z.row(4), z0.row(1));
+  EXPECT_EQ(r.v.row(0).norm(), 0.0f);
+}
+
+TEST(Rollout, GainSemantics) {
+  const Eigen::Vector4f out{0.4f, -1.5f, -0.5f, 0.2f};
+  const DynamicsModel m = small_model(4, true, out);
+  const int T = 600;
+  const MatrixRM f = random_features(T);
+  const MatrixRM at_rest = m.z_ref.transpose();
+  // No pose force and starting at rest: nothing moves.
+  EXPECT_EQ((rollout(m, f, 1, T, at_rest, {0.0, 1.0, 1.0}).z.rowwise() - m.z_ref.transpose()).cwiseAbs().maxCoeff(), 0.0f);
+  // The spring settles at z_ref + a_pose g / (a_spring kappa): pose x2 doubles the offset, spring x2 halves it.
+  const auto offset = [&](Gains gains) { return rollout(m, f, 1, T, at_rest, gains).z(T - 1, 0) - m.z_ref[0]; };
+  const float base = offset({});
+  EXPECT_NEAR(base, out[0] / softplus(out[1]), 1e-3);
+  EXPECT_NEAR(offset({2.0, 1.0, 1.0}), 2 * base, 2e-3);
+  EXPECT_NEAR(offset({1.0, 1.0, 2.0}), 0.5 * base, 1e-3);
+  // Without the spring the latent drifts at the terminal velocity a_pose g / (a_damp c); damping x2 halves it.
+  const auto drift = [&](Gains gains) { return rollout(m, f, 1, T, at_rest, gains).v(T - 1, 0); };
+  EXPECT_NEAR(drift({1.0, 1.0, 0.0}), out[0] / softplus(out[2]), 1e-3);
+  EXPECT_NEAR(drift({1.0, 2.0, 0.0}), 0.5f * out[0] / softplus(out[2]), 1e-3);
+  EXPECT_THROW(rollout(m, f, 1, T, at_rest, {-1.0, 1.0, 1.0}), Error);
+  EXPECT_THROW(rollout(m, f, 1, T, at_rest, {1.0, std::nan(""), 1.0}), Error);
+}
+
+TEST(Rollout, BatchesAndThreadsGiveTheSameNumbers) {
+  const DynamicsModel m = small_model(20, false);
+  const int T = 150, K = 6;
+  const MatrixRM z0 = random_matrix(K, 20, 1.0f);
+  const MatrixRM f = random_features(T);
+  const RolloutResult batched = rollout(m, f, 1, T, z0, Gains{1.3, 0.7, 1.1}, 2);
+  for (int threads : {1, 3, 4}) {
+    const RolloutResult again = rollout(m, f, 1, T, z0, Gains{1.3, 0.7, 1.1}, threads);
+    EXPECT_EQ(again.z, batched.z) << threads;
+  }
+  for (int k = 0; k < K; ++k) {
+    const RolloutResult single = rollout(m, f, 1, T, z0.row(k), Gains{1.3, 0.7, 1.1}, 1);
+    EXPECT_EQ(single.z, batched.z.middleRows(Eigen::Index(k) * T, T)) << k;
+  }
+  // K sequences, one per initial state.
+  MatrixRM many(Eigen::Index(K) * T, 96);
+  for (int k = 0; k < K; ++k) many.middleRows(Eigen::Index(k) * T, T) = random_features(T);
+  const RolloutResult per_seq = rollout(m, many, K, T, z0, Gains{});
+  for (int k = 0; k < K; ++k) {
+    const RolloutResult single = rollout(m, many.middleRows(Eigen::Index(k) * T, T), 1, T, z0.row(k), Gains{});
+    EXPECT_EQ(single.z, per_seq.z.middleRows(Eigen::Index(k) * T, T)) << k;
+  }
+}
+
+TEST(Rollout, ReportsTheFrameWhereTheStateBlewUp) {
+  DynamicsModel m = small_model(4, true, {1.0f, -30.0f, 5.0f, -30.0f});  // damping far beyond the stable range
+  try {
+    rollout(m, random_features(100), 1, 100, m.z_ref.transpose(), Gains{}, 2);
+    FAIL() << "diverged silently";
+  } catch (const NonFiniteError& e) {
+    EXPECT_GE(e.frame, 1);
+    EXPECT_NE(std::string(e.what()).find("frame " + std::to_string(e.frame)), std::string::npos);
+  }
+}
+
+TEST(Rollout, RejectsBadInputs) {
+  const DynamicsModel m = small_model(4, false);
+  MatrixRM f = random_features(10);
+  const MatrixRM z0 = m.z_ref.transpose();
+  EXPECT_THROW(rollout(m, f, 1, 11, z0, Gains{}), Error);
+  EXPECT_THROW(rollout(m, f, 1, 10, MatrixRM::Zero(1, 3), Gains{}), Error);
+  EXPECT_THROW(rollout(m, f, 2, 5, z0, Gains{}), Error);
+  f(7, 3) = std::numeric_limits<float>::infinity();
+  try {
+    rollout(m, f, 1, 10, z0, Gains{});
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("frame 7"), std::string::npos) << e.what();
+  }
+  DynamicsModel broken = m;
+  broken.nets[kMass].layers[1].weight.resize(3, 3);
+  EXPECT_THROW(rollout(broken, random_features(3), 1, 3, z0, Gains{}), Error);
+}
+
+TEST(DenseKernel, MatchesEigenForAnyShape) {
+  for (int in : {1, 7, 96, 257})
+    for (int out : {1, 15, 16, 17, 70, 128})
+      for (int rows : {1, 2, 3, 4, 5, 9, 16}) {
+        const MatrixRM w = random_matrix(out, in + 3, 1.0f);
+        const Eigen::VectorXf b = random_matrix(out, 1, 1.0f);
+        const PackedDense layer(w, 3, in, b);
+        const MatrixRM x = random_matrix(rows, in, 1.0f);
+        std::vector<float> y(std::size_t(rows) * layer.padded_out());
+        layer.apply(x.data(), in, rows, y.data(), layer.padded_out());
+        const MatrixRM expected = (x * w.rightCols(in).transpose()).rowwise() + b.transpose();
+        for (int r = 0; r < rows; ++r)
+          for (int o = 0; o < out; ++o)
+            ASSERT_NEAR(y[std::size_t(r) * layer.padded_out() + o], expected(r, o), 1e-4 * std::sqrt(in)) << in << " " << out << " " << rows;
+      }
+}

@@ -8,17 +8,13 @@
 #include <thread>
 #include <unsupported/Eigen/SpecialFunctions>
 
+#include "drape/dynamics/dense_kernel.hpp"
 #include "drape/error.hpp"
 
 namespace drape {
 namespace {
 
 constexpr int kChunk = 64;  // frames whose pose part of the first layer is computed at once
-
-void gelu(MatrixRM& x) {
-  auto a = x.array();
-  a = 0.5f * a * (1.0f + (a * float(M_SQRT1_2)).erf());
-}
 
 float softplus(float x) { return x > 20.0f ? x : std::log1p(std::exp(x)); }  // torch's threshold
 
@@ -48,12 +44,28 @@ class SpinBarrier {
   std::atomic<int> generation_{0};
 };
 
-// The first layer split into the pose columns (applied to many frames at once) and the state
-// columns (applied every step).
-struct FirstLayer {
-  MatrixRM pose_weight;   // hidden x pose_dim
-  MatrixRM state_weight;  // hidden x (2 d_z + 1)
+// One force network packed for the kernel; its first layer is split into the pose columns
+// (applied to a chunk of frames at once) and the state columns (applied every step).
+struct PackedNet {
+  PackedDense pose_in, state_in;
+  std::vector<PackedDense> hidden;  // layers 1..n-1
+  bool positive = false;
+
+  explicit PackedNet(const ForceNet& net, int pose_dim) : positive(net.positive) {
+    const Dense& first = net.layers[0];
+    pose_in = PackedDense(first.weight, 0, pose_dim, first.bias);
+    state_in = PackedDense(first.weight, pose_dim, first.weight.cols() - pose_dim, Eigen::VectorXf());
+    for (std::size_t l = 1; l < net.layers.size(); ++l)
+      hidden.emplace_back(net.layers[l].weight, 0, net.layers[l].weight.cols(), net.layers[l].bias);
+  }
 };
+
+using Buffer = std::vector<float>;
+
+void gelu(Buffer& x, std::size_t n) {
+  auto a = Eigen::Map<Eigen::ArrayXf>(x.data(), Eigen::Index(n));
+  a = 0.5f * a * (1.0f + (a * float(M_SQRT1_2)).erf());
+}
 
 void check_inputs(const DynamicsModel& model, const MatrixRM& features, int feature_batch, int frames,
                   const MatrixRM& z0, const Gains& gains) {
@@ -84,14 +96,10 @@ RolloutResult rollout(const DynamicsModel& model, const MatrixRM& features, int 
   const int K = int(z0.rows()), D = model.latent_dim, P = model.pose_dim;
   const int S = 2 * D + 1;
 
-  std::array<FirstLayer, 4> first;
-  for (int n = 0; n < 4; ++n) {
-    const MatrixRM& w = model.nets[n].layers[0].weight;
-    first[n].pose_weight = w.leftCols(P);
-    first[n].state_weight = w.rightCols(S);
-  }
-  const Eigen::RowVectorXf inv_std = model.feature_std.cwiseInverse().transpose();
-  const Eigen::RowVectorXf mean = model.feature_mean.transpose();
+  std::vector<PackedNet> nets;
+  for (int n = 0; n < 4; ++n) nets.emplace_back(model.nets[n], P);
+  const Eigen::ArrayXf inv_std = model.feature_std.cwiseInverse().array();
+  const Eigen::ArrayXf mean = model.feature_mean.array();
 
   RolloutResult result;
   result.batch = K;
@@ -113,44 +121,60 @@ RolloutResult rollout(const DynamicsModel& model, const MatrixRM& features, int 
   const auto work = [&](int worker) {
     std::vector<int> mine;
     for (int n = worker; n < 4; n += workers) mine.push_back(n);
-    MatrixRM z = z0, v = MatrixRM::Zero(K, D), state(K, S);
+    MatrixRM z = z0, v = MatrixRM::Zero(K, D);
+    const int ld_state = (S + 15) / 16 * 16;
+    Buffer state(std::size_t(K) * ld_state, 0.0f);
     const auto refresh_state = [&] {
-      state.leftCols(D) = z;
-      state.middleCols(D, D) = v;
-      state.col(2 * D) = v.rowwise().norm();
+      for (int k = 0; k < K; ++k) {
+        float* row = state.data() + std::size_t(k) * ld_state;
+        Eigen::Map<Eigen::RowVectorXf>(row, D) = z.row(k);
+        Eigen::Map<Eigen::RowVectorXf>(row + D, D) = v.row(k);
+        row[2 * D] = v.row(k).norm();
+      }
     };
     refresh_state();
     const Eigen::RowVectorXf z_ref = model.z_ref.transpose();
-    std::array<MatrixRM, 4> pose_part;  // per net: (feature_batch * kChunk) x hidden
-    MatrixRM standardized, h, next;
+    std::array<Buffer, 4> pose_part;  // per net: (feature_batch * kChunk) x padded hidden
+    Buffer standardized, h, next;
     for (int t = 1; t < frames; ++t) {
       const int chunk_t = (t - 1) % kChunk;
+      const int len = std::min(kChunk, frames - (t - chunk_t));
       if (chunk_t == 0) {
-        const int len = std::min(kChunk, frames - t);
-        standardized.resize(Eigen::Index(feature_batch) * len, P);
+        standardized.resize(std::size_t(feature_batch) * len * P);
         for (int b = 0; b < feature_batch; ++b)
-          standardized.middleRows(Eigen::Index(b) * len, len) =
-              (features.middleRows(Eigen::Index(b) * frames + t, len).rowwise() - mean).array().rowwise() *
-              inv_std.array();
+          for (int i = 0; i < len; ++i)
+            Eigen::Map<Eigen::ArrayXf>(standardized.data() + (std::size_t(b) * len + i) * P, P) =
+                (features.row(Eigen::Index(b) * frames + t + i).transpose().array() - mean) * inv_std;
         for (int n : mine) {
-          pose_part[n].noalias() = standardized * first[n].pose_weight.transpose();
-          pose_part[n].rowwise() += model.nets[n].layers[0].bias.transpose();
+          const PackedDense& layer = nets[n].pose_in;
+          pose_part[n].resize(std::size_t(feature_batch) * len * layer.padded_out());
+          layer.apply(standardized.data(), P, feature_batch * len, pose_part[n].data(), layer.padded_out());
         }
       }
-      const int len = std::min(kChunk, frames - (t - chunk_t));
       auto& out = outputs[t & 1];
+      // Alternating the order of this worker's networks each step leaves the weights used last
+      // in cache for the next step's first network.
+      if (mine.size() > 1) std::reverse(mine.begin(), mine.end());
       for (int n : mine) {
-        const ForceNet& net = model.nets[n];
-        h.noalias() = state * first[n].state_weight.transpose();
-        for (int k = 0; k < K; ++k) h.row(k) += pose_part[n].row(Eigen::Index(feature_batch > 1 ? k : 0) * len + chunk_t);
-        for (std::size_t l = 1; l < net.layers.size(); ++l) {
-          gelu(h);
-          next.noalias() = h * net.layers[l].weight.transpose();
-          next.rowwise() += net.layers[l].bias.transpose();
+        const PackedNet& net = nets[n];
+        int width = net.state_in.padded_out();
+        h.resize(std::size_t(K) * width);
+        for (int k = 0; k < K; ++k)
+          std::copy_n(pose_part[n].data() + (std::size_t(feature_batch > 1 ? k : 0) * len + chunk_t) * width, width,
+                      h.data() + std::size_t(k) * width);
+        net.state_in.apply(state.data(), ld_state, K, h.data(), width, true);
+        for (const PackedDense& layer : net.hidden) {
+          gelu(h, std::size_t(K) * width);
+          next.resize(std::size_t(K) * layer.padded_out());
+          layer.apply(h.data(), width, K, next.data(), layer.padded_out());
+          width = layer.padded_out();
           std::swap(h, next);
         }
-        if (net.positive) h = h.unaryExpr(&softplus);
-        out[n] = h;
+        for (int k = 0; k < K; ++k)
+          for (int d = 0; d < D; ++d) {
+            const float y = h[std::size_t(k) * width + d];
+            out[n](k, d) = net.positive ? softplus(y) : y;
+          }
       }
       if (workers > 1) barrier.wait();
       // Every worker integrates the same numbers into its own copy of the state, so no second

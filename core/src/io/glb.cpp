@@ -4,6 +4,7 @@
 #define TINYGLTF_NO_EXTERNAL_IMAGE
 #include "glb.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -105,6 +106,17 @@ tinygltf::Value to_value(const nlohmann::json& j) {
   return tinygltf::Value();
 }
 
+const std::string kChecksumPlaceholder = "fnv1a64:0000000000000000";
+
+// Offset of `text` inside the JSON chunk (the first occurrence; hex digits cannot appear earlier
+// as a quoted string starting "fnv1a64:" except as the checksum itself).
+std::size_t find_checksum(const std::vector<unsigned char>& bytes, const std::string& text) {
+  const std::string quoted = "\"" + text + "\"";
+  const std::size_t json_end = std::min(bytes.size(), std::size_t(20) + u32(bytes.data() + 12));
+  const auto it = std::search(bytes.begin() + 20, bytes.begin() + long(json_end), quoted.begin(), quoted.end());
+  return it == bytes.begin() + long(json_end) ? std::string::npos : std::size_t(it - bytes.begin()) + 1;
+}
+
 bool refuse_file_exists(const std::string&, void*) { return false; }
 std::string keep_path(const std::string& p, void*) { return p; }
 bool refuse_read(std::vector<unsigned char>*, std::string* err, const std::string& path, void*) {
@@ -144,12 +156,16 @@ nlohmann::json parse(const std::vector<unsigned char>& bytes, const std::string&
   if (it == model.extensions.end()) fail(source, "no DRAPE_avatar extension: a glTF file, but not a Drape avatar");
   nlohmann::json ext = to_json(it->second);
   if (!ext.is_object()) fail(source, "DRAPE_avatar extension is not an object");
-  // The checksum covers the binary chunk, so flipped bits in tensors are caught.
+  // The checksum covers every byte of the file, with its own digits read as zeros, so a flipped
+  // bit anywhere is caught.
   if (!ext.contains("checksum") || !ext["checksum"].is_string()) fail(source, "DRAPE_avatar has no checksum");
-  const std::vector<unsigned char> empty;
-  const auto& bin = model.buffers.empty() ? empty : model.buffers[0].data;
-  if (ext["checksum"].get<std::string>() != checksum(bin.data(), bin.size()))
-    fail(source, "checksum mismatch: the binary chunk is corrupted");
+  const std::string stored = ext["checksum"].get<std::string>();
+  if (stored.size() != kChecksumPlaceholder.size()) fail(source, "DRAPE_avatar checksum is malformed");
+  std::vector<unsigned char> blanked = bytes;
+  const std::size_t at = find_checksum(blanked, stored);
+  if (at == std::string::npos) fail(source, "DRAPE_avatar checksum is malformed");
+  std::copy(kChecksumPlaceholder.begin(), kChecksumPlaceholder.end(), blanked.begin() + long(at));
+  if (stored != checksum(blanked.data(), blanked.size())) fail(source, "checksum mismatch: the file is corrupted");
   return ext;
 }
 
@@ -228,14 +244,19 @@ std::vector<unsigned char> Writer::finish(nlohmann::json extension, const std::s
     model.accessors.push_back(acc);
   }
   extension["tensors"] = tensors_;
-  extension["checksum"] = checksum(bin_.data(), bin_.size());
+  extension["checksum"] = kChecksumPlaceholder;
   model.extensions[kExtension] = to_value(extension);
   model.extensionsUsed.push_back(kExtension);
   std::ostringstream out;
   tinygltf::TinyGLTF writer;
   if (!writer.WriteGltfSceneToStream(&model, out, false, true)) throw Error("could not encode the glTF file");
   const std::string s = out.str();
-  return std::vector<unsigned char>(s.begin(), s.end());
+  std::vector<unsigned char> bytes(s.begin(), s.end());
+  const std::size_t at = find_checksum(bytes, kChecksumPlaceholder);
+  if (at == std::string::npos) throw Error("could not place the checksum in the glTF file");
+  const std::string sum = checksum(bytes.data(), bytes.size());
+  std::copy(sum.begin(), sum.end(), bytes.begin() + long(at));
+  return bytes;
 }
 
 }  // namespace drape::glb

@@ -30,7 +30,7 @@ Tensor read_tensor(const tinygltf::Model& model, const nlohmann::json& tensors, 
 class Writer {
  public:
   void add_tensor(const std::string& name, std::vector<long> shape, const float* values);
-  // `extension` gets "tensors" and "checksum" added.
+  // `extension` gets "tensors" and "checksum" (over the whole file) added.
   std::vector<unsigned char> finish(nlohmann::json extension, const std::string& generator);
 
  private:

@@ -1,0 +1,61 @@
+# Drape: `make demo` and `make test` set everything up on a fresh Debian 12 machine.
+SHELL := /bin/bash
+.DEFAULT_GOAL := build
+
+PYTHON ?= python3
+VENV := .venv
+VPY := $(VENV)/bin/python
+BUILD := build
+JOBS ?= 2
+EXAMPLE := examples/drape-example.glb
+APT_PACKAGES := g++ cmake make libeigen3-dev pybind11-dev libtinygltf-dev nlohmann-json3-dev \
+                libgtest-dev libgmock-dev libbenchmark-dev blender xvfb xauth
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+.PHONY: build test test-cpp test-python demo bench deps clean
+
+deps: $(BUILD)/.apt-stamp $(VENV)/.stamp
+
+# Installs only the Debian packages that are missing.
+$(BUILD)/.apt-stamp: Makefile
+	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing Debian packages:$$missing"; \
+	  export DEBIAN_FRONTEND=noninteractive; \
+	  $(SUDO) apt-get install -y --no-install-recommends $$missing || \
+	  { $(SUDO) apt-get update && $(SUDO) apt-get install -y --no-install-recommends $$missing; }; \
+	fi
+	@mkdir -p $(BUILD) && touch $@
+
+# The virtual environment with the pinned packages; a .pth puts python/ (the drape package) on its path.
+$(VENV)/.stamp: requirements.txt
+	$(PYTHON) -m venv $(VENV)
+	$(VPY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	echo "$(CURDIR)/python" > "$$($(VPY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/drape.pth"
+	touch $@
+
+build: deps
+	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release -DPython_EXECUTABLE=$(CURDIR)/$(VPY) > $(BUILD)/cmake.log || { cat $(BUILD)/cmake.log; exit 1; }
+	cmake --build $(BUILD) -j$(JOBS)
+	$(MAKE) --no-print-directory $(EXAMPLE)
+
+$(EXAMPLE): python/drape/example_model.py python/drape/models/dynamics.py python/drape/procedural.py \
+          core/src/io/avatar_file.cpp core/src/io/glb.cpp
+	$(VPY) -m drape example-model --out $@
+
+test: build test-cpp test-python
+
+test-cpp:
+	cd $(BUILD) && ctest --output-on-failure -j$(JOBS)
+
+test-python:
+	$(VPY) -m pytest -q tests/python
+
+demo: build
+	$(VPY) -m drape demo --out $(BUILD)/demo
+
+bench: build
+	$(VPY) -m drape bench dynamics
+
+clean:
+	rm -rf $(BUILD) python/drape/_core*.so $(EXAMPLE)

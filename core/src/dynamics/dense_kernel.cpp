@@ -1,0 +1,98 @@
+#include "drape/dynamics/dense_kernel.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cstring>
+
+#ifdef __AVX512F__
+#include <immintrin.h>
+#endif
+
+namespace drape {
+namespace {
+
+#ifdef __AVX512F__
+using V = __m512;
+inline V load(const float* p) { return _mm512_loadu_ps(p); }
+inline void store(float* p, V v) { _mm512_storeu_ps(p, v); }
+inline V fma(V a, V b, V c) { return _mm512_fmadd_ps(a, b, c); }
+inline V broadcast(float x) { return _mm512_set1_ps(x); }
+#else
+struct V {
+  float v[16];
+};
+inline V load(const float* p) {
+  V r;
+  std::memcpy(r.v, p, sizeof r.v);
+  return r;
+}
+inline void store(float* p, V v) { std::memcpy(p, v.v, sizeof v.v); }
+inline V fma(V a, V b, V c) {
+  for (int i = 0; i < 16; ++i) c.v[i] += a.v[i] * b.v[i];
+  return c;
+}
+inline V broadcast(float x) {
+  V r;
+  std::fill(r.v, r.v + 16, x);
+  return r;
+}
+#endif
+
+// ROWS batch rows x COLS panels of 16 columns.
+template <int ROWS, int COLS>
+void tile(const float* x, int ldx, int in, const float* panels, float* y, int ldy) {
+  V acc[ROWS][COLS];
+  for (int r = 0; r < ROWS; ++r)
+    for (int c = 0; c < COLS; ++c) acc[r][c] = load(y + r * ldy + 16 * c);
+  const std::size_t panel_stride = std::size_t(in) * 16;
+  for (int i = 0; i < in; ++i) {
+    V w[COLS];
+    for (int c = 0; c < COLS; ++c) w[c] = load(panels + c * panel_stride + std::size_t(i) * 16);
+    for (int r = 0; r < ROWS; ++r) {
+      const V xi = broadcast(x[r * ldx + i]);
+      for (int c = 0; c < COLS; ++c) acc[r][c] = fma(xi, w[c], acc[r][c]);
+    }
+  }
+  for (int r = 0; r < ROWS; ++r)
+    for (int c = 0; c < COLS; ++c) store(y + r * ldy + 16 * c, acc[r][c]);
+}
+
+using TileFn = void (*)(const float*, int, int, const float*, float*, int);
+
+template <int R>
+constexpr std::array<TileFn, 4> row_of_tiles() {
+  return {&tile<R, 1>, &tile<R, 2>, &tile<R, 3>, &tile<R, 4>};
+}
+
+constexpr std::array<std::array<TileFn, 4>, 4> kTiles{row_of_tiles<1>(), row_of_tiles<2>(), row_of_tiles<3>(),
+                                                       row_of_tiles<4>()};
+
+}  // namespace
+
+PackedDense::PackedDense(const MatrixRM& weight, Eigen::Index col0, Eigen::Index cols, const Eigen::VectorXf& bias)
+    : in_(int(cols)), out_(int(weight.rows())), padded_((int(weight.rows()) + 15) / 16 * 16) {
+  panels_.assign(std::size_t(padded_) * in_, 0.0f);
+  for (int o = 0; o < out_; ++o)
+    for (int i = 0; i < in_; ++i)
+      panels_[std::size_t(o / 16) * in_ * 16 + std::size_t(i) * 16 + o % 16] = weight(o, col0 + i);
+  bias_.assign(padded_, 0.0f);
+  for (int o = 0; o < bias.size(); ++o) bias_[o] = bias[o];
+}
+
+void PackedDense::apply(const float* x, int ldx, int rows, float* y, int ldy, bool accumulate) const {
+  if (!accumulate)
+    for (int r = 0; r < rows; ++r) std::memcpy(y + std::size_t(r) * ldy, bias_.data(), sizeof(float) * padded_);
+  const int panels = padded_ / 16;
+  // Column blocks outside, rows inside: one block of weights (in x 64) serves every row while
+  // it is in cache.
+  for (int p0 = 0; p0 < panels; p0 += 4) {
+    const int np = std::min(4, panels - p0);
+    for (int r0 = 0; r0 < rows; r0 += 4) {
+      const int nr = std::min(4, rows - r0);
+      kTiles[nr - 1][np - 1](x + std::size_t(r0) * ldx, ldx, in_, panels_.data() + std::size_t(p0) * in_ * 16,
+                             y + std::size_t(r0) * ldy + 16 * p0, ldy);
+    }
+  }
+}
+
+}  // namespace drape

@@ -1,0 +1,25 @@
+"""Drape: pose-driven Gaussian avatars whose clothing follows learned latent dynamics.
+
+    import drape
+    model = drape.load("examples/drape-example.glb")
+    motion = drape.read_bvh("walk.bvh")
+    result = model.dynamics.rollout(motion, stiffness=2.0)
+    result.z  # (frames, 128)
+"""
+import numpy as _np
+
+if int(_np.__version__.split(".")[0]) >= 2:
+    # Debian's pybind11 2.10 reads NumPy 1.x structures; NumPy 2 would corrupt array strides.
+    raise ImportError(f"drape needs NumPy 1.x (the bpy module and Blender 3.4 use it); found NumPy {_np.__version__}")
+
+from . import _core
+from ._core import GROUP_NAMES, DrapeError, JointGroups, Motion, NonFiniteError
+from .avatar import AvatarModel, Dynamics, Rollout, load
+from .motion import joint_groups, pose_features, read_bvh, write_bvh
+
+__version__ = _core.__version__
+
+__all__ = [
+    "AvatarModel", "Dynamics", "DrapeError", "GROUP_NAMES", "JointGroups", "Motion", "NonFiniteError", "Rollout",
+    "joint_groups", "load", "pose_features", "read_bvh", "write_bvh",
+]

@@ -1,0 +1,140 @@
+"""Avatar files and the latent dynamics rollout, over the core."""
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass
+from typing import Union
+
+import numpy as np
+
+from . import _core
+from .motion import GroupSpec, pose_features
+
+InitSpec = Union[str, np.ndarray]
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """Latent trajectory: z and v are (frames, d_z), or (batch, frames, d_z) for a batched call."""
+
+    z: np.ndarray
+    v: np.ndarray
+    frame_rate: float
+
+
+class Dynamics:
+    """The latent dynamics model of an avatar file."""
+
+    def __init__(self, core_model: _core.DynamicsModel, trained: bool):
+        self._model = core_model
+        self.trained = trained
+
+    @property
+    def latent_dim(self) -> int:
+        return self._model.latent_dim
+
+    @property
+    def frame_rate(self) -> float:
+        return self._model.frame_rate
+
+    @property
+    def bank_size(self) -> int:
+        return self._model.bank_size
+
+    @property
+    def z_ref(self) -> np.ndarray:
+        return self._model.tensors()["z_ref"]
+
+    @property
+    def core(self) -> _core.DynamicsModel:
+        return self._model
+
+    def initial_state(self, init: InitSpec = "rest") -> np.ndarray:
+        """(batch, d_z) initial latents from "rest" (z_ref), "bank:N" (row N of the latent bank),
+        "seed:N" (a standard-normal draw, the latents' standardized distribution) or an array of
+        shape (d_z,) or (batch, d_z)."""
+        if isinstance(init, np.ndarray) or not isinstance(init, str):
+            z0 = np.asarray(init, dtype=np.float32)
+            if z0.ndim == 1:
+                z0 = z0[None]
+            if z0.ndim != 2 or z0.shape[1] != self.latent_dim:
+                raise _core.DrapeError(f"initial state must have shape ({self.latent_dim},) or (batch, {self.latent_dim})")
+            return np.ascontiguousarray(z0)
+        match = re.fullmatch(r"(rest)|bank:(\d+)|seed:(\d+)", init.strip())
+        if not match:
+            raise _core.DrapeError(f"initial state '{init}' is not one of rest, bank:N, seed:N")
+        if match.group(1):
+            return self.z_ref[None].copy()
+        if match.group(2) is not None:
+            row = int(match.group(2))
+            if row >= self.bank_size:
+                raise _core.DrapeError(f"latent bank row {row} does not exist (the bank has {self.bank_size} rows)")
+            return self._model.tensors()["latent_bank"][row][None].copy()
+        rng = np.random.default_rng(int(match.group(3)))
+        return rng.standard_normal((1, self.latent_dim)).astype(np.float32)
+
+    def features(self, motion: _core.Motion, groups: GroupSpec = None) -> np.ndarray:
+        """Pose features of `motion` at this model's frame rate."""
+        return pose_features(motion, groups, fps=self.frame_rate)
+
+    def rollout(self, motion: _core.Motion | None = None, *, features: np.ndarray | None = None,
+                groups: GroupSpec = None, init: InitSpec = "rest", stiffness: float = 1.0, damping: float = 1.0,
+                pose_response: float = 1.0, threads: int = 2) -> Rollout:
+        """Rolls the latent forward over a motion (resampled to the model's rate) or over
+        precomputed features of shape (frames, 96) or (batch, frames, 96).
+
+        stiffness, damping, pose_response are the gains alpha_spring, alpha_damp, alpha_pose (>= 0).
+        Frame 0 holds the initial state; the result keeps a batch axis when the features or the
+        initial states have one."""
+        if (motion is None) == (features is None):
+            raise _core.DrapeError("give either a motion or precomputed features")
+        if features is None:
+            features = self.features(motion, groups)
+        features = np.asarray(features, dtype=np.float32)
+        z0 = self.initial_state(init)
+        batched = features.ndim == 3 or z0.shape[0] > 1
+        z, v = _core.rollout(self._model, features, z0, pose=pose_response, damping=damping, spring=stiffness,
+                             threads=threads)
+        if not batched:
+            z, v = z[0], v[0]
+        return Rollout(z=z, v=v, frame_rate=self.frame_rate)
+
+
+class AvatarModel:
+    """An avatar file: provenance, and (for now) its latent dynamics."""
+
+    def __init__(self, path: str, core_avatar: _core.Avatar):
+        self.path = path
+        self._avatar = core_avatar
+        self.provenance = core_avatar.provenance
+        self.dynamics = Dynamics(core_avatar.dynamics, self.trained) if core_avatar.dynamics is not None else None
+
+    @property
+    def trained(self) -> bool:
+        return self.provenance.trained
+
+    def describe(self) -> str:
+        """A human-readable summary, as `drape info` prints it."""
+        p = self.provenance
+        lines = [f"avatar file      {self.path}",
+                 f"format version   {_core.AVATAR_FORMAT_VERSION}",
+                 f"status           {'trained on ' + p.trained_on if p.trained else 'UNTRAINED (random weights; motion is not learned)'}",
+                 f"made by          {p.command or '?'}",
+                 f"created          {p.created or '?'} with Drape {p.drape_version or '?'}"]
+        if p.note:
+            lines.append(f"note             {p.note}")
+        d = self.dynamics
+        if d is None:
+            lines.append("dynamics         none")
+        else:
+            sizes = d.core.layer_sizes
+            lines += [f"dynamics         d_z={d.latent_dim}, pose features=96, {d.frame_rate:g} fps, latent bank of {d.bank_size}",
+                      *(f"  {name:<14} {' -> '.join(map(str, s))}" for name, s in sizes.items())]
+        return "\n".join(lines)
+
+
+def load(path: os.PathLike | str) -> AvatarModel:
+    """Loads and validates an avatar file (raises DrapeError naming what is wrong)."""
+    path = os.fspath(path)
+    return AvatarModel(path, _core.read_avatar(path))

@@ -1,0 +1,105 @@
+"""python3 -m drape: rollout, info, bake-free demo, benchmarks, the example model."""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+import numpy as np
+
+from . import _core
+
+
+def _gain(text: str) -> float:
+    value = float(text)
+    if not np.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"gain must be a finite number >= 0, got {text}")
+    return value
+
+
+def _add_gains(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--stiffness", type=_gain, default=1.0, help="spring gain alpha_spring (default 1)")
+    p.add_argument("--damping", type=_gain, default=1.0, help="damping gain alpha_damp (default 1)")
+    p.add_argument("--pose-response", type=_gain, default=1.0, help="pose force gain alpha_pose (default 1)")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python3 -m drape", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("rollout", help="roll the latent dynamics out over a BVH motion")
+    p.add_argument("model", help="avatar file (.glb)")
+    p.add_argument("motion", help="motion (.bvh)")
+    p.add_argument("--out", required=True, help="z as .npy, or z, v and the frame rate as .npz")
+    p.add_argument("--init", default="rest", help="rest | bank:N | seed:N (default rest)")
+    p.add_argument("--groups", default=None, help="joint-group preset name or JSON mapping (default: auto)")
+    p.add_argument("--threads", type=int, default=2)
+    _add_gains(p)
+
+    p = sub.add_parser("info", help="describe an avatar file")
+    p.add_argument("model")
+
+    p = sub.add_parser("demo", help="roll the example model out over Drape's default motion and plot it")
+    p.add_argument("--model", default=None, help="avatar file (default: the shipped example)")
+    p.add_argument("--out", default="build/demo", help="output folder (default build/demo)")
+    _add_gains(p)
+
+    p = sub.add_parser("bench", help="benchmarks, printed as JSON")
+    p.add_argument("what", choices=["dynamics"])
+    p.add_argument("--frames", type=int, default=2000, help="rollout steps per measurement")
+    p.add_argument("--quick", action="store_true", help="fewer repeats, no torch.compile (for tests)")
+
+    p = sub.add_parser("example-model", help="write the untrained example avatar file")
+    p.add_argument("--out", required=True)
+    return parser
+
+
+def _rollout(args) -> int:
+    from .avatar import load
+    from .motion import read_bvh
+
+    model = load(args.model)
+    if model.dynamics is None:
+        raise _core.DrapeError(f"{args.model}: the file holds no dynamics model")
+    result = model.dynamics.rollout(read_bvh(args.motion), groups=args.groups, init=args.init,
+                                    stiffness=args.stiffness, damping=args.damping,
+                                    pose_response=args.pose_response, threads=args.threads)
+    out = args.out
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    if out.endswith(".npz"):
+        np.savez(out, z=result.z, v=result.v, frame_rate=result.frame_rate)
+    else:
+        np.save(out, result.z)
+    status = "" if model.trained else " (UNTRAINED model)"
+    print(f"wrote {out}: {result.z.shape[0]} frames x {result.z.shape[1]} latents at {result.frame_rate:g} fps{status}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "rollout":
+            return _rollout(args)
+        if args.command == "info":
+            from .avatar import load
+            print(load(args.model).describe())
+            return 0
+        if args.command == "demo":
+            from .demo import run_demo
+            run_demo(args.out, model_path=args.model, stiffness=args.stiffness, damping=args.damping,
+                     pose_response=args.pose_response)
+            return 0
+        if args.command == "bench":
+            from .bench import bench_dynamics
+            import json
+            print(json.dumps(bench_dynamics(frames=args.frames, quick=args.quick), indent=2))
+            return 0
+        if args.command == "example-model":
+            from .example_model import make_example_model
+            make_example_model(args.out)
+            print(f"wrote {args.out} (untrained example model)")
+            return 0
+    except (_core.DrapeError, OSError) as e:
+        print(f"drape: error: {e}", file=sys.stderr)
+        return 1
+    return 2

@@ -1,0 +1,80 @@
+"""`make demo`: roll the example model out over Drape's default motion, save and plot the latents."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from . import procedural
+from .avatar import load
+from .example_model import make_example_model
+from .motion import read_bvh, write_bvh
+
+DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "examples" / "drape-example.glb"
+
+
+def run_demo(out_dir: str, model_path: str | None = None, stiffness: float = 1.0, damping: float = 1.0,
+             pose_response: float = 1.0) -> dict:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if model_path is None:
+        model_path = str(DEFAULT_MODEL)
+        if not DEFAULT_MODEL.exists():
+            make_example_model(DEFAULT_MODEL)
+    model = load(model_path)
+    if model.dynamics is None:
+        raise ValueError(f"{model_path}: the file holds no dynamics model")
+
+    # The motion goes through a BVH file so the demo exercises the same path as user clips.
+    motion_path = out / "walk_turn_stop.bvh"
+    write_bvh(motion_path, procedural.walk_turn_stop(fps=model.dynamics.frame_rate))
+    motion = read_bvh(motion_path)
+    result = model.dynamics.rollout(motion, groups="drape", stiffness=stiffness, damping=damping,
+                                    pose_response=pose_response)
+    distance = np.linalg.norm(result.z - model.dynamics.z_ref, axis=1)
+    latents_path = out / "latents.npz"
+    np.savez(latents_path, z=result.z, v=result.v, distance_to_ref=distance, frame_rate=result.frame_rate,
+             trained=model.trained)
+    plot_path = out / "latents.png"
+    _plot(plot_path, result, distance, model.trained, os.path.basename(model_path))
+    status = "trained" if model.trained else "UNTRAINED"
+    print(f"{status} model {model_path}")
+    print(f"motion  {motion_path} ({motion.frames} frames at {motion.fps:g} fps)")
+    print(f"latents {latents_path}: z {result.z.shape}, max |z - z_ref| {distance.max():.3f}, final {distance[-1]:.4f}")
+    print(f"plot    {plot_path}")
+    return {"latents": str(latents_path), "plot": str(plot_path), "motion": str(motion_path)}
+
+
+def _plot(path: Path, result, distance: np.ndarray, trained: bool, model_name: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.arange(result.z.shape[0]) / result.frame_rate
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6), sharex=True, constrained_layout=True)
+    dims = np.argsort(-np.ptp(result.z, axis=0))[:5]  # the dimensions that move most
+    for d in dims:
+        top.plot(t, result.z[:, d], lw=1.2, label=f"z[{d}]")
+    top.set_ylabel("latent value")
+    top.legend(loc="upper right", ncol=5, fontsize=8)
+    bottom.plot(t, distance, color="black", lw=1.5)
+    bottom.set_ylabel("‖z − z_ref‖")
+    bottom.set_xlabel("time (s)")
+    for ax in (top, bottom):
+        # Phases of Drape's default motion (procedural.walk_turn_stop).
+        ax.axvspan(1.0, 8.0, color="tab:blue", alpha=0.06)
+        ax.axvspan(3.5, 5.0, color="tab:orange", alpha=0.10)
+        ax.axvspan(8.0, t[-1], color="tab:green", alpha=0.06)
+        ax.grid(alpha=0.3)
+    bottom.text(4.25, 0.97, "turn", transform=bottom.get_xaxis_transform(), ha="center", va="top", fontsize=8)
+    bottom.text(2.0, 0.97, "walk", transform=bottom.get_xaxis_transform(), ha="center", va="top", fontsize=8)
+    bottom.text(10.0, 0.97, "stopped (held pose)", transform=bottom.get_xaxis_transform(), ha="center", va="top",
+                fontsize=8)
+    title = f"Latent rollout of {model_name} over walk → turn → stop"
+    if not trained:
+        title += "\nUNTRAINED MODEL: random force networks, the motion is not learned"
+    fig.suptitle(title, color="black" if trained else "firebrick")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

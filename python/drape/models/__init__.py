@@ -1,0 +1,1 @@
+"""PyTorch reference models (the trainers build on them; the core is checked against them)."""

@@ -1,0 +1,145 @@
+"""PyTorch reference of the latent dynamics model, and its export to the avatar file.
+
+Same maths and indexing as core/src/dynamics/rollout.cpp: frame 0 holds (z_0, v_0 = 0); step t
+reads f_pose[t] and the state of frame t - 1.
+"""
+from __future__ import annotations
+
+import datetime
+import math
+import os
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .. import _core
+
+FORCE_NETS = _core.FORCE_NET_NAMES  # pose_force, stiffness, damping, mass
+POSITIVE = {"stiffness", "damping", "mass"}
+
+
+class ForceMLP(nn.Module):
+    """`hidden_layers` fully connected layers with GELU, then a linear map to d_z (softplus
+    when the output must be positive)."""
+
+    def __init__(self, in_dim: int, out_dim: int, width: int = 256, hidden_layers: int = 4, positive: bool = False):
+        super().__init__()
+        dims = [in_dim] + [width] * hidden_layers
+        self.layers = nn.ModuleList([nn.Linear(a, b) for a, b in zip(dims[:-1], dims[1:])] + [nn.Linear(width, out_dim)])
+        self.positive = positive
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        for layer in self.layers[:-1]:
+            x = F.gelu(layer(x))
+        x = self.layers[-1](x)
+        return F.softplus(x) if self.positive else x
+
+
+class LatentDynamics(nn.Module):
+    def __init__(self, latent_dim: int = 128, pose_dim: int = 96, width: int = 256, hidden_layers: int = 4,
+                 frame_rate: float = 30.0):
+        super().__init__()
+        self.latent_dim, self.pose_dim, self.frame_rate = latent_dim, pose_dim, float(frame_rate)
+        in_dim = pose_dim + 2 * latent_dim + 1
+        self.nets = nn.ModuleDict({name: ForceMLP(in_dim, latent_dim, width, hidden_layers, name in POSITIVE)
+                                   for name in FORCE_NETS})
+        self.register_buffer("feature_mean", torch.zeros(pose_dim))
+        self.register_buffer("feature_std", torch.ones(pose_dim))
+        self.register_buffer("z_ref", torch.zeros(latent_dim))
+        self.register_buffer("latent_bank", torch.zeros(0, latent_dim))
+
+    @torch.no_grad()
+    def init_at_rest(self, stiffness: float = 0.05, damping: float = 0.3, mass: float = 1.0,
+                     output_scale: float = 0.1) -> "LatentDynamics":
+        """Starts the networks near a stable spring-damper (kappa/m, c/m well inside the region where
+        the unit-step update is stable) with small input-dependent variation, so an untrained model
+        rolls out smoothly instead of diverging. Used for the untrained example and to start training."""
+        inv_softplus = lambda y: y + math.log(-math.expm1(-y))
+        for name, net in self.nets.items():
+            last = net.layers[-1]
+            last.weight.mul_(output_scale)
+            if name == "pose_force":
+                last.bias.zero_()
+            else:
+                last.bias.fill_(inv_softplus({"stiffness": stiffness, "damping": damping, "mass": mass}[name]))
+        return self
+
+    def step(self, f: torch.Tensor, z: torch.Tensor, v: torch.Tensor, pose: float = 1.0, damping: float = 1.0,
+             spring: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
+        """One update from standardized features f (K, 96) and the state (K, d_z) of the previous frame."""
+        x = torch.cat([f, z, v, v.norm(dim=-1, keepdim=True)], dim=-1)
+        g = self.nets["pose_force"](x)
+        kappa = self.nets["stiffness"](x)
+        c = self.nets["damping"](x)
+        m = self.nets["mass"](x)
+        a = (pose * g - damping * c * v - spring * kappa * (z - self.z_ref)) / m
+        v = v + a
+        return z + v, v
+
+    def standardize(self, features: torch.Tensor) -> torch.Tensor:
+        return (features - self.feature_mean) / self.feature_std
+
+    def forward(self, features: torch.Tensor, z0: torch.Tensor, pose: float = 1.0, damping: float = 1.0,
+                spring: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
+        """features (K or 1, T, 96) raw, z0 (K, d_z) -> z, v of shape (K, T, d_z)."""
+        f = self.standardize(features).expand(z0.shape[0], -1, -1)
+        z, v = z0, torch.zeros_like(z0)
+        zs, vs = [z], [v]
+        for t in range(1, f.shape[1]):
+            z, v = self.step(f[:, t], z, v, pose, damping, spring)
+            zs.append(z)
+            vs.append(v)
+        return torch.stack(zs, 1), torch.stack(vs, 1)
+
+    # --- the avatar file ---------------------------------------------------------------------
+
+    def core_tensors(self) -> dict:
+        out = {"feature_mean": self.feature_mean, "feature_std": self.feature_std, "z_ref": self.z_ref}
+        if self.latent_bank.shape[0] > 0:
+            out["latent_bank"] = self.latent_bank
+        for name, net in self.nets.items():
+            for i, layer in enumerate(net.layers):
+                out[f"{name}.{i}.weight"] = layer.weight
+                out[f"{name}.{i}.bias"] = layer.bias
+        return {k: v.detach().cpu().float().contiguous().numpy() for k, v in out.items()}
+
+    def to_core(self) -> _core.DynamicsModel:
+        return _core.DynamicsModel.from_tensors(self.core_tensors(), self.frame_rate)
+
+    @classmethod
+    def from_core(cls, core: _core.DynamicsModel) -> "LatentDynamics":
+        t = core.tensors()
+        sizes = core.layer_sizes["pose_force"]
+        model = cls(core.latent_dim, core.pose_dim, width=sizes[1], hidden_layers=len(sizes) - 2,
+                    frame_rate=core.frame_rate)
+        state = {k: torch.from_numpy(t[k]) for k in ("feature_mean", "feature_std", "z_ref")}
+        state["latent_bank"] = torch.from_numpy(t["latent_bank"]) if "latent_bank" in t else torch.zeros(0, core.latent_dim)
+        for name in FORCE_NETS:
+            for i in range(len(sizes) - 1):
+                state[f"nets.{name}.layers.{i}.weight"] = torch.from_numpy(t[f"{name}.{i}.weight"])
+                state[f"nets.{name}.layers.{i}.bias"] = torch.from_numpy(t[f"{name}.{i}.bias"])
+        model.latent_bank = state["latent_bank"]
+        model.load_state_dict(state)
+        return model
+
+
+def export(model: LatentDynamics, path: os.PathLike | str, *, trained: bool, trained_on: str = "", command: str = "",
+           note: str = "") -> None:
+    """Writes the model to an avatar file (atomically) with its provenance."""
+    p = _core.Provenance()
+    p.trained, p.trained_on, p.command, p.note = trained, trained_on, command, note
+    p.created = datetime.datetime.now(datetime.timezone.utc).replace(microsecond=0).isoformat()
+    p.drape_version = _core.__version__
+    avatar = _core.Avatar()
+    avatar.provenance = p
+    avatar.dynamics = model.to_core()
+    _core.write_avatar(os.fspath(path), avatar)
+
+
+def load(path: os.PathLike | str) -> LatentDynamics:
+    """The dynamics of an avatar file as a PyTorch module."""
+    avatar = _core.read_avatar(os.fspath(path))
+    if avatar.dynamics is None:
+        raise _core.DrapeError(f"{os.fspath(path)}: the file holds no dynamics model")
+    return LatentDynamics.from_core(avatar.dynamics)

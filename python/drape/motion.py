@@ -1,0 +1,58 @@
+"""Motion I/O and pose features, over the core's implementations."""
+from __future__ import annotations
+
+import json
+import os
+from typing import Mapping, Sequence, Union
+
+import numpy as np
+
+from . import _core
+
+GroupSpec = Union[None, str, Mapping[str, Sequence[str]], _core.JointGroups]
+
+
+def read_bvh(path: os.PathLike | str) -> _core.Motion:
+    """Reads a BVH file (any channel order, End Sites, root or per-joint translation)."""
+    return _core.read_bvh(os.fspath(path))
+
+
+def write_bvh(path: os.PathLike | str, motion: _core.Motion) -> None:
+    """Writes a BVH file atomically (root translation, ZXY rotation channels)."""
+    _core.write_bvh(os.fspath(path), motion)
+
+
+def joint_groups(joint_names: Sequence[str] | _core.Motion, groups: GroupSpec = None) -> _core.JointGroups:
+    """Maps joints to the 14 anatomical groups.
+
+    groups: None or "auto" (recognise the skeleton by its joint names), a preset name, a mapping
+    {group name: [joint names]}, or a path to a JSON file holding such a mapping.
+    """
+    if isinstance(groups, _core.JointGroups):
+        return groups
+    names = list(joint_names.joint_names if isinstance(joint_names, _core.Motion) else joint_names)
+    if groups is None:
+        return _core.resolve_joint_groups(names, "auto")
+    if isinstance(groups, str):
+        if groups.endswith(".json"):
+            return _core.explicit_joint_groups(names, _read_mapping(groups))
+        return _core.resolve_joint_groups(names, groups)
+    return _core.explicit_joint_groups(names, {str(k): [str(j) for j in v] for k, v in groups.items()})
+
+
+def _read_mapping(path: str) -> dict[str, list[str]]:
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = json.load(f)
+    except (OSError, ValueError) as e:
+        raise _core.DrapeError(f"{path}: cannot read the joint-group mapping ({e})") from None
+    if not isinstance(data, dict) or not all(isinstance(v, list) for v in data.values()):
+        raise _core.DrapeError(f"{path}: a joint-group mapping is a JSON object of group name -> list of joint names")
+    return {str(k): [str(j) for j in v] for k, v in data.items()}
+
+
+def pose_features(motion: _core.Motion, groups: GroupSpec = None, fps: float | None = None) -> np.ndarray:
+    """(frames, 96) float32 pose features of a motion, resampled to `fps` first when given."""
+    if fps is not None and abs(fps - motion.fps) > 1e-9 * fps:
+        motion = motion.resample(fps)
+    return _core.pose_features(motion.rotations, motion.parents, joint_groups(motion, groups), motion.frame_time)

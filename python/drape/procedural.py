@@ -1,0 +1,84 @@
+"""Drape's own default skeleton and motions, made from code (no external assets).
+
+Y-up, metres, the character faces +Z and its left is +X; the rest pose is a T-pose with every
+local rotation at identity, as in BVH.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import _core
+
+# name, parent, offset from the parent
+_JOINTS = [
+    ("hips", None, (0.0, 0.95, 0.0)),
+    ("spine", "hips", (0.0, 0.10, 0.0)),
+    ("chest", "spine", (0.0, 0.16, 0.0)),
+    ("neck", "chest", (0.0, 0.20, 0.0)),
+    ("head", "neck", (0.0, 0.10, 0.0)),
+    *[j for side, s in (("L", 1.0), ("R", -1.0)) for j in (
+        (f"shoulder.{side}", "chest", (s * 0.06, 0.14, 0.0)),
+        (f"upper_arm.{side}", f"shoulder.{side}", (s * 0.12, 0.0, 0.0)),
+        (f"lower_arm.{side}", f"upper_arm.{side}", (s * 0.28, 0.0, 0.0)),
+        (f"hand.{side}", f"lower_arm.{side}", (s * 0.25, 0.0, 0.0)),
+        (f"upper_leg.{side}", "hips", (s * 0.09, -0.06, 0.0)),
+        (f"lower_leg.{side}", f"upper_leg.{side}", (0.0, -0.42, 0.0)),
+        (f"foot.{side}", f"lower_leg.{side}", (0.0, -0.42, 0.0)),
+        (f"toe.{side}", f"foot.{side}", (0.0, -0.06, 0.12)),
+    )],
+]
+JOINT_NAMES = [j[0] for j in _JOINTS]
+PARENTS = np.array([-1 if p is None else JOINT_NAMES.index(p) for _, p, _ in _JOINTS], dtype=np.int32)
+OFFSETS = np.array([o for _, _, o in _JOINTS], dtype=np.float64)
+MOTIONS = ("walk_turn_stop",)
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3 - 2 * x)
+
+
+def walk_turn_stop(fps: float = 30.0, seconds: float = 12.0) -> _core.Motion:
+    """Stand, walk (turning 90 degrees left midway), slow to a stop, then hold still so the
+    latent has time to settle."""
+    t = np.arange(int(round(seconds * fps)) + 1) / fps
+    # Walking amplitude: ramps up at 1 s, down from 7 s to 8 s, zero after.
+    amp = _smoothstep(t - 1.0) * (1.0 - _smoothstep(t - 7.0))
+    cadence = 0.95  # strides per second
+    phase = 2 * np.pi * np.cumsum(cadence * amp) / fps
+    heading = 0.5 * np.pi * _smoothstep((t - 3.5) / 1.5)
+    s, c = np.sin(phase), np.cos(phase)
+
+    rotvec = np.zeros((len(t), len(JOINT_NAMES), 3))
+    j = JOINT_NAMES.index
+    for side, sign in (("L", 1.0), ("R", -1.0)):
+        swing = sign * s
+        rotvec[:, j(f"upper_leg.{side}"), 0] = -0.45 * amp * swing
+        rotvec[:, j(f"lower_leg.{side}"), 0] = amp * (0.35 + 0.35 * np.sin(phase * sign + 1.3 * sign)) + 0.02
+        rotvec[:, j(f"foot.{side}"), 0] = -0.15 * amp * swing
+        rotvec[:, j(f"upper_arm.{side}"), 2] = -sign * 1.25  # arms down from the T-pose
+        rotvec[:, j(f"upper_arm.{side}"), 0] = 0.35 * amp * swing
+        rotvec[:, j(f"lower_arm.{side}"), 1] = sign * (0.25 + 0.2 * amp * (1 + swing))
+    rotvec[:, j("spine"), 1] = 0.12 * amp * s
+    rotvec[:, j("chest"), 1] = 0.08 * amp * s
+    rotvec[:, j("head"), 1] = -0.1 * amp * s
+
+    rotations = _core.quat_from_rotvec(rotvec)
+    # The pelvis: heading about +Y, then a little sway.
+    sway = np.stack([0.03 * amp * np.cos(2 * phase), -0.08 * amp * s, 0.04 * amp * s], axis=-1)
+    yaw = np.zeros((len(t), 3))
+    yaw[:, 1] = heading
+    rotations[:, 0] = _core.quat_multiply(_core.quat_from_rotvec(yaw), _core.quat_from_rotvec(sway))
+
+    translations = np.broadcast_to(OFFSETS, rotations.shape[:2] + (3,)).copy()
+    speed = 1.25 * amp
+    forward = np.stack([np.sin(heading), np.zeros_like(t), np.cos(heading)], axis=-1)
+    translations[:, 0] = OFFSETS[0] + np.cumsum(speed[:, None] * forward, axis=0) / fps
+    translations[:, 0, 1] += 0.025 * amp * c * c
+    return _core.Motion(JOINT_NAMES, PARENTS, OFFSETS, rotations, translations, 1.0 / fps)
+
+
+def make(name: str, fps: float = 30.0) -> _core.Motion:
+    if name not in MOTIONS:
+        raise _core.DrapeError(f"unknown procedural motion '{name}'; known: {', '.join(MOTIONS)}")
+    return {"walk_turn_stop": walk_turn_stop}[name](fps)
