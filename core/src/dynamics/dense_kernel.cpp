@@ -38,16 +38,20 @@ inline V broadcast(float x) {
 }
 #endif
 
-// ROWS batch rows x COLS panels of 16 columns.
+// ROWS batch rows x COLS groups of 16 columns; `block` holds row i of the COLS groups at
+// block + i * 16 * COLS, one linear stream for the prefetchers.
 template <int ROWS, int COLS>
-void tile(const float* x, int ldx, int in, const float* panels, float* y, int ldy) {
+void tile(const float* x, int ldx, int in, const float* block, float* y, int ldy) {
   V acc[ROWS][COLS];
   for (int r = 0; r < ROWS; ++r)
     for (int c = 0; c < COLS; ++c) acc[r][c] = load(y + r * ldy + 16 * c);
-  const std::size_t panel_stride = std::size_t(in) * 16;
   for (int i = 0; i < in; ++i) {
+    const float* row = block + std::size_t(i) * 16 * COLS;
+#ifdef __AVX512F__
+    _mm_prefetch(reinterpret_cast<const char*>(row + 32 * 16 * COLS), _MM_HINT_T0);
+#endif
     V w[COLS];
-    for (int c = 0; c < COLS; ++c) w[c] = load(panels + c * panel_stride + std::size_t(i) * 16);
+    for (int c = 0; c < COLS; ++c) w[c] = load(row + 16 * c);
     for (int r = 0; r < ROWS; ++r) {
       const V xi = broadcast(x[r * ldx + i]);
       for (int c = 0; c < COLS; ++c) acc[r][c] = fma(xi, w[c], acc[r][c]);
@@ -72,9 +76,12 @@ constexpr std::array<std::array<TileFn, 4>, 4> kTiles{row_of_tiles<1>(), row_of_
 PackedDense::PackedDense(const MatrixRM& weight, Eigen::Index col0, Eigen::Index cols, const Eigen::VectorXf& bias)
     : in_(int(cols)), out_(int(weight.rows())), padded_((int(weight.rows()) + 15) / 16 * 16) {
   panels_.assign(std::size_t(padded_) * in_, 0.0f);
-  for (int o = 0; o < out_; ++o)
+  // Blocks of 64 columns (the last may be narrower), each stored row by row.
+  for (int o = 0; o < out_; ++o) {
+    const int block = o / 64, width = std::min(64, padded_ - 64 * block);
     for (int i = 0; i < in_; ++i)
-      panels_[std::size_t(o / 16) * in_ * 16 + std::size_t(i) * 16 + o % 16] = weight(o, col0 + i);
+      panels_[std::size_t(block) * 64 * in_ + std::size_t(i) * width + o % 64] = weight(o, col0 + i);
+  }
   bias_.assign(padded_, 0.0f);
   for (int o = 0; o < bias.size(); ++o) bias_[o] = bias[o];
 }
@@ -89,7 +96,7 @@ void PackedDense::apply(const float* x, int ldx, int rows, float* y, int ldy, bo
     const int np = std::min(4, panels - p0);
     for (int r0 = 0; r0 < rows; r0 += 4) {
       const int nr = std::min(4, rows - r0);
-      kTiles[nr - 1][np - 1](x + std::size_t(r0) * ldx, ldx, in_, panels_.data() + std::size_t(p0) * in_ * 16,
+      kTiles[nr - 1][np - 1](x + std::size_t(r0) * ldx, ldx, in_, panels_.data() + std::size_t(p0) * 16 * in_,
                              y + std::size_t(r0) * ldy + 16 * p0, ldy);
     }
   }

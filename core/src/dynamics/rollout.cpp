@@ -16,8 +16,6 @@ namespace {
 
 constexpr int kChunk = 64;  // frames whose pose part of the first layer is computed at once
 
-float softplus(float x) { return x > 20.0f ? x : std::log1p(std::exp(x)); }  // torch's threshold
-
 // Threads meet once per step; spinning keeps the hand-off well under a microsecond.
 class SpinBarrier {
  public:
@@ -170,11 +168,14 @@ RolloutResult rollout(const DynamicsModel& model, const MatrixRM& features, int 
           width = layer.padded_out();
           std::swap(h, next);
         }
-        for (int k = 0; k < K; ++k)
-          for (int d = 0; d < D; ++d) {
-            const float y = h[std::size_t(k) * width + d];
-            out[n](k, d) = net.positive ? softplus(y) : y;
+        for (int k = 0; k < K; ++k) {
+          const auto y = Eigen::Map<const Eigen::ArrayXf>(h.data() + std::size_t(k) * width, D);
+          if (net.positive) {
+            out[n].row(k) = (y > 20.0f).select(y, y.exp().log1p()).transpose();  // torch's threshold
+          } else {
+            out[n].row(k) = y.transpose();
           }
+        }
       }
       if (workers > 1) barrier.wait();
       // Every worker integrates the same numbers into its own copy of the state, so no second

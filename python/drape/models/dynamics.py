@@ -26,13 +26,18 @@ class ForceMLP(nn.Module):
     def __init__(self, in_dim: int, out_dim: int, width: int = 256, hidden_layers: int = 4, positive: bool = False):
         super().__init__()
         dims = [in_dim] + [width] * hidden_layers
-        self.layers = nn.ModuleList([nn.Linear(a, b) for a, b in zip(dims[:-1], dims[1:])] + [nn.Linear(width, out_dim)])
+        self.hidden = nn.ModuleList([nn.Linear(a, b) for a, b in zip(dims[:-1], dims[1:])])
+        self.out = nn.Linear(width, out_dim)
         self.positive = positive
 
+    def linear_layers(self) -> list[nn.Linear]:
+        """Every linear layer in order, as the avatar file numbers them."""
+        return [*self.hidden, self.out]
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        for layer in self.layers[:-1]:
+        for layer in self.hidden:
             x = F.gelu(layer(x))
-        x = self.layers[-1](x)
+        x = self.out(x)
         return F.softplus(x) if self.positive else x
 
 
@@ -57,7 +62,7 @@ class LatentDynamics(nn.Module):
         rolls out smoothly instead of diverging. Used for the untrained example and to start training."""
         inv_softplus = lambda y: y + math.log(-math.expm1(-y))
         for name, net in self.nets.items():
-            last = net.layers[-1]
+            last = net.out
             last.weight.mul_(output_scale)
             if name == "pose_force":
                 last.bias.zero_()
@@ -68,7 +73,7 @@ class LatentDynamics(nn.Module):
     def step(self, f: torch.Tensor, z: torch.Tensor, v: torch.Tensor, pose: float = 1.0, damping: float = 1.0,
              spring: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
         """One update from standardized features f (K, 96) and the state (K, d_z) of the previous frame."""
-        x = torch.cat([f, z, v, v.norm(dim=-1, keepdim=True)], dim=-1)
+        x = torch.cat([f, z, v, torch.linalg.vector_norm(v, dim=-1, keepdim=True)], dim=-1)
         g = self.nets["pose_force"](x)
         kappa = self.nets["stiffness"](x)
         c = self.nets["damping"](x)
@@ -99,7 +104,7 @@ class LatentDynamics(nn.Module):
         if self.latent_bank.shape[0] > 0:
             out["latent_bank"] = self.latent_bank
         for name, net in self.nets.items():
-            for i, layer in enumerate(net.layers):
+            for i, layer in enumerate(net.linear_layers()):
                 out[f"{name}.{i}.weight"] = layer.weight
                 out[f"{name}.{i}.bias"] = layer.bias
         return {k: v.detach().cpu().float().contiguous().numpy() for k, v in out.items()}
@@ -117,8 +122,9 @@ class LatentDynamics(nn.Module):
         state["latent_bank"] = torch.from_numpy(t["latent_bank"]) if "latent_bank" in t else torch.zeros(0, core.latent_dim)
         for name in FORCE_NETS:
             for i in range(len(sizes) - 1):
-                state[f"nets.{name}.layers.{i}.weight"] = torch.from_numpy(t[f"{name}.{i}.weight"])
-                state[f"nets.{name}.layers.{i}.bias"] = torch.from_numpy(t[f"{name}.{i}.bias"])
+                key = f"nets.{name}.out" if i == len(sizes) - 2 else f"nets.{name}.hidden.{i}"
+                state[f"{key}.weight"] = torch.from_numpy(t[f"{name}.{i}.weight"])
+                state[f"{key}.bias"] = torch.from_numpy(t[f"{name}.{i}.bias"])
         model.latent_bank = state["latent_bank"]
         model.load_state_dict(state)
         return model

@@ -26,7 +26,7 @@ class PackedDense {
 
  private:
   int in_ = 0, out_ = 0, padded_ = 0;
-  std::vector<float> panels_;  // (padded / 16) panels of in x 16
+  std::vector<float> panels_;  // blocks of in x 64 columns, row by row
   std::vector<float> bias_;    // padded
 };
 
