@@ -9,7 +9,7 @@ BUILD := build
 JOBS ?= 2
 EXAMPLE := examples/drape-example.glb
 APT_PACKAGES := g++ cmake make libeigen3-dev pybind11-dev libtinygltf-dev nlohmann-json3-dev \
-                libgtest-dev libgmock-dev libbenchmark-dev blender xvfb xauth
+                libgtest-dev libgmock-dev libbenchmark-dev blender python3-numpy xvfb xauth
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 .PHONY: build test test-cpp test-python demo bench deps clean

@@ -14,7 +14,7 @@ namespace py = pybind11;
 namespace drape {
 namespace {
 
-DynamicsModel from_tensors(const std::map<std::string, FloatArray>& t, double frame_rate) {
+DynamicsModel from_tensors(const std::map<std::string, FloatArray>& t, double frame_rate, float feature_clip) {
   const auto get = [&](const std::string& name) -> const FloatArray& {
     const auto it = t.find(name);
     if (it == t.end()) throw Error("dynamics tensors: '" + name + "' is missing");
@@ -22,6 +22,7 @@ DynamicsModel from_tensors(const std::map<std::string, FloatArray>& t, double fr
   };
   DynamicsModel m;
   m.frame_rate = frame_rate;
+  m.feature_clip = feature_clip;
   const FloatArray& z_ref = get("z_ref");
   if (z_ref.ndim() != 1) throw Error("z_ref must be 1-D");
   m.latent_dim = int(z_ref.shape(0));
@@ -116,11 +117,12 @@ void bind_dynamics(py::module_& m) {
         "(frames, 96) float32 pose features from (frames, joints, 4) local rotations (w, x, y, z).");
 
   py::class_<DynamicsModel>(m, "DynamicsModel", "Force networks, statistics and reference latent of a dynamics model.")
-      .def_static("from_tensors", &from_tensors, py::arg("tensors"), py::arg("frame_rate"))
+      .def_static("from_tensors", &from_tensors, py::arg("tensors"), py::arg("frame_rate"), py::arg("feature_clip") = 5.0f)
       .def("tensors", &tensors)
       .def_property_readonly("latent_dim", [](const DynamicsModel& d) { return d.latent_dim; })
       .def_property_readonly("pose_dim", [](const DynamicsModel& d) { return d.pose_dim; })
       .def_property_readonly("frame_rate", [](const DynamicsModel& d) { return d.frame_rate; })
+      .def_property_readonly("feature_clip", [](const DynamicsModel& d) { return d.feature_clip; })
       .def_property_readonly("bank_size", [](const DynamicsModel& d) { return int(d.latent_bank.rows()); })
       .def_property_readonly("layer_sizes", [](const DynamicsModel& d) {
         py::dict out;

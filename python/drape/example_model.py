@@ -10,8 +10,20 @@ from . import procedural
 from .models.dynamics import LatentDynamics, export
 from .motion import pose_features
 
-NOTE = ("untrained: random force networks started near a stable spring-damper; the latent motion "
-        "is not learned from any capture")
+NOTE = ("untrained: random force networks started near a stable spring-damper, with no pose force "
+        "when standing; the latent motion is not learned from any capture")
+
+
+def pooled_std(features: np.ndarray) -> np.ndarray:
+    """Per-feature scale shared by all groups of a kind (|xi|, |omega|, ... and the two symmetry
+    kinds): one smooth procedural clip says little about any single group's spread, and real
+    mocap is far noisier, so a per-feature std would blow small ones up."""
+    per_group = features[:, :84].reshape(len(features), 14, 6)
+    kinds = per_group.transpose(0, 2, 1).reshape(len(features), 6, -1)
+    group_std = np.repeat(kinds.std(axis=(0, 2))[None], 14, axis=0).reshape(-1)
+    sym = features[:, 84:].reshape(len(features), 6, 2)
+    sym_std = np.tile(sym.std(axis=(0, 1)), 6)
+    return np.maximum(np.concatenate([group_std, sym_std]), 1e-3).astype(np.float32)
 
 
 def make_example_model(path: os.PathLike | str, seed: int = 0, command: str = "") -> LatentDynamics:
@@ -22,8 +34,8 @@ def make_example_model(path: os.PathLike | str, seed: int = 0, command: str = ""
     f = pose_features(procedural.walk_turn_stop(fps=30.0), "drape")
     with torch.no_grad():
         model.feature_mean.copy_(torch.from_numpy(f.mean(0)))
-        # A floor keeps features that barely vary in the default motion from being blown up.
-        model.feature_std.copy_(torch.from_numpy(np.maximum(f.std(0), 1e-2).astype(np.float32)))
+        model.feature_std.copy_(torch.from_numpy(pooled_std(f)))
+    model.zero_pose_force_at(torch.from_numpy(f[0]))  # the clip starts standing still
     export(model, path, trained=False, command=command or f"python3 -m drape example-model --out {os.fspath(path)}",
            note=NOTE)
     return model

@@ -72,6 +72,24 @@ TEST(Bvh, FormatThenParseRoundTrips) {
     }
 }
 
+TEST(Bvh, WritesJointsInAnyIndexOrder) {
+  // Index order root, a, b, a-child: the file lists root, a, a-child, b.
+  Motion m;
+  m.skeleton.joint_names = {"root", "a", "b", "a_child"};
+  m.skeleton.parents = {-1, 0, 0, 1};
+  m.skeleton.offsets = {Vec3(0, 1, 0), Vec3(1, 0, 0), Vec3(-1, 0, 0), Vec3(0, -1, 0)};
+  m.frames = 1;
+  m.frame_time = 0.1;
+  m.rotations = {deg(Vec3::UnitX(), 10), deg(Vec3::UnitY(), 20), deg(Vec3::UnitZ(), 30), deg(Vec3(1, 1, 0).normalized(), 40)};
+  m.translations = m.skeleton.offsets;
+  const Motion back = parse_bvh(format_bvh(m));
+  for (int j = 0; j < 4; ++j) {
+    const int k = back.skeleton.find(m.skeleton.joint_names[j]);
+    ASSERT_GE(k, 0);
+    EXPECT_TRUE(same_rotation(back.rotation(0, k), m.rotation(0, j))) << m.skeleton.joint_names[j];
+  }
+}
+
 TEST(Bvh, ReadsEverySharedCmuClip) {
   const std::map<std::string, std::pair<int, int>> clips{
       {"cmu_01_01_jumps_turn.bvh", {2752, 31}}, {"cmu_131_01_walk_stop.bvh", {994, 31}},

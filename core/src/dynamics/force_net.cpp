@@ -24,6 +24,7 @@ void DynamicsModel::validate() const {
   check_finite(feature_mean.data(), feature_mean.size(), "pose feature mean");
   check_finite(feature_std.data(), feature_std.size(), "pose feature std");
   if ((feature_std.array() <= 0).any()) throw Error("pose feature std must be positive");
+  if (!(feature_clip > 0) || !std::isfinite(feature_clip)) throw Error("pose feature clip must be positive");
   if (z_ref.size() != latent_dim) throw Error("z_ref must have " + std::to_string(latent_dim) + " entries");
   check_finite(z_ref.data(), z_ref.size(), "z_ref");
   if (latent_bank.rows() > 0 && latent_bank.cols() != latent_dim)

@@ -142,7 +142,9 @@ RolloutResult rollout(const DynamicsModel& model, const MatrixRM& features, int 
         for (int b = 0; b < feature_batch; ++b)
           for (int i = 0; i < len; ++i)
             Eigen::Map<Eigen::ArrayXf>(standardized.data() + (std::size_t(b) * len + i) * P, P) =
-                (features.row(Eigen::Index(b) * frames + t + i).transpose().array() - mean) * inv_std;
+                ((features.row(Eigen::Index(b) * frames + t + i).transpose().array() - mean) * inv_std)
+                    .max(-model.feature_clip)
+                    .min(model.feature_clip);
         for (int n : mine) {
           const PackedDense& layer = nets[n].pose_in;
           pose_part[n].resize(std::size_t(feature_batch) * len * layer.padded_out());

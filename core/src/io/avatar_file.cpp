@@ -57,6 +57,9 @@ DynamicsModel read_dynamics(const tinygltf::Model& model, const json& ext, const
   const json& rate = member(d, "frame_rate", "dynamics", source);
   if (!rate.is_number()) throw Error(source + ": dynamics.frame_rate must be a number");
   m.frame_rate = rate.get<double>();
+  const json& clip = member(d, "feature_clip", "dynamics", source);
+  if (!clip.is_number()) throw Error(source + ": dynamics.feature_clip must be a number");
+  m.feature_clip = clip.get<float>();
   const json& groups = member(d, "groups", "dynamics", source);
   if (!groups.is_array() || groups.size() != kGroupNames.size())
     throw Error(source + ": dynamics.groups must list the 14 joint groups");
@@ -145,6 +148,7 @@ std::vector<unsigned char> serialize_avatar(const Avatar& a) {
     ext["dynamics"] = {{"latent_dim", m.latent_dim},
                        {"pose_dim", m.pose_dim},
                        {"frame_rate", m.frame_rate},
+                       {"feature_clip", m.feature_clip},
                        {"groups", std::vector<std::string>(kGroupNames.begin(), kGroupNames.end())},
                        {"hidden_activation", "gelu"},
                        {"layers", layers}};

@@ -231,7 +231,10 @@ std::string format_bvh(const Motion& m) {
   for (int j = 0; j < sk.joint_count(); ++j)
     if (sk.parents[j] >= 0) children[sk.parents[j]].push_back(j);
   for (std::size_t e = 0; e < sk.end_sites.size(); ++e) ends[sk.end_sites[e].parent].push_back(int(e));
+  // The file lists joints depth-first, so the motion values follow that order, not the index order.
+  std::vector<int> order;
   const auto emit = [&](auto&& self, int j, int depth) -> void {
+    order.push_back(j);
     const std::string pad(2 * depth, ' ');
     const Vec3& o = sk.offsets[j];
     out << pad << (sk.parents[j] < 0 ? "ROOT " : "JOINT ") << sk.joint_names[j] << "\n" << pad << "{\n";
@@ -250,14 +253,15 @@ std::string format_bvh(const Motion& m) {
     if (sk.parents[j] < 0) emit(emit, j, 0);
   out << "MOTION\nFrames: " << m.frames << "\nFrame Time: " << m.frame_time << "\n";
   for (int f = 0; f < m.frames; ++f) {
-    for (int j = 0; j < m.joints(); ++j) {
+    for (std::size_t n = 0; n < order.size(); ++n) {
+      const int j = order[n];
       if (sk.parents[j] < 0) {
         const Vec3& t = m.translation(f, j);
         out << t.x() << " " << t.y() << " " << t.z() << " ";
       }
       // R = Rz(a) Rx(b) Ry(c)
       const Eigen::Vector3d e = m.rotation(f, j).toRotationMatrix().eulerAngles(2, 0, 1) * (180.0 / M_PI);
-      out << e[0] << " " << e[1] << " " << e[2] << (j + 1 < m.joints() ? " " : "");
+      out << e[0] << " " << e[1] << " " << e[2] << (n + 1 < order.size() ? " " : "");
     }
     out << "\n";
   }

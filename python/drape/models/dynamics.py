@@ -43,9 +43,10 @@ class ForceMLP(nn.Module):
 
 class LatentDynamics(nn.Module):
     def __init__(self, latent_dim: int = 128, pose_dim: int = 96, width: int = 256, hidden_layers: int = 4,
-                 frame_rate: float = 30.0):
+                 frame_rate: float = 30.0, feature_clip: float = 5.0):
         super().__init__()
         self.latent_dim, self.pose_dim, self.frame_rate = latent_dim, pose_dim, float(frame_rate)
+        self.feature_clip = float(feature_clip)
         in_dim = pose_dim + 2 * latent_dim + 1
         self.nets = nn.ModuleDict({name: ForceMLP(in_dim, latent_dim, width, hidden_layers, name in POSITIVE)
                                    for name in FORCE_NETS})
@@ -57,17 +58,25 @@ class LatentDynamics(nn.Module):
     @torch.no_grad()
     def init_at_rest(self, stiffness: float = 0.05, damping: float = 0.3, mass: float = 1.0,
                      output_scale: float = 0.1) -> "LatentDynamics":
-        """Starts the networks near a stable spring-damper (kappa/m, c/m well inside the region where
-        the unit-step update is stable) with small input-dependent variation, so an untrained model
-        rolls out smoothly instead of diverging. Used for the untrained example and to start training."""
+        """Starts kappa, c, m near a stable spring-damper (kappa/m and c/m well inside the region
+        where the unit-step update is stable) with small input-dependent variation, so an untrained
+        model rolls out smoothly instead of diverging. Used for the untrained example and to start
+        training; the pose force keeps PyTorch's default initialisation."""
         inv_softplus = lambda y: y + math.log(-math.expm1(-y))
-        for name, net in self.nets.items():
-            last = net.out
+        targets = {"stiffness": stiffness, "damping": damping, "mass": mass}
+        for name, value in targets.items():
+            last = self.nets[name].out
             last.weight.mul_(output_scale)
-            if name == "pose_force":
-                last.bias.zero_()
-            else:
-                last.bias.fill_(inv_softplus({"stiffness": stiffness, "damping": damping, "mass": mass}[name]))
+            last.bias.fill_(inv_softplus(value))
+        return self
+
+    @torch.no_grad()
+    def zero_pose_force_at(self, rest_features: torch.Tensor) -> "LatentDynamics":
+        """Shifts the pose force's output bias so that g = 0 for a character standing still in the
+        given pose (raw features, (96,)) at z_ref: a latent at rest then stays at rest."""
+        f = self.standardize(rest_features.reshape(1, -1))
+        x = torch.cat([f, self.z_ref[None], torch.zeros(1, self.latent_dim + 1)], dim=-1)
+        self.nets["pose_force"].out.bias.sub_(self.nets["pose_force"](x)[0])
         return self
 
     def step(self, f: torch.Tensor, z: torch.Tensor, v: torch.Tensor, pose: float = 1.0, damping: float = 1.0,
@@ -83,7 +92,8 @@ class LatentDynamics(nn.Module):
         return z + v, v
 
     def standardize(self, features: torch.Tensor) -> torch.Tensor:
-        return (features - self.feature_mean) / self.feature_std
+        z = (features - self.feature_mean) / self.feature_std
+        return z.clamp(-self.feature_clip, self.feature_clip)
 
     def forward(self, features: torch.Tensor, z0: torch.Tensor, pose: float = 1.0, damping: float = 1.0,
                 spring: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
@@ -110,14 +120,14 @@ class LatentDynamics(nn.Module):
         return {k: v.detach().cpu().float().contiguous().numpy() for k, v in out.items()}
 
     def to_core(self) -> _core.DynamicsModel:
-        return _core.DynamicsModel.from_tensors(self.core_tensors(), self.frame_rate)
+        return _core.DynamicsModel.from_tensors(self.core_tensors(), self.frame_rate, self.feature_clip)
 
     @classmethod
     def from_core(cls, core: _core.DynamicsModel) -> "LatentDynamics":
         t = core.tensors()
         sizes = core.layer_sizes["pose_force"]
         model = cls(core.latent_dim, core.pose_dim, width=sizes[1], hidden_layers=len(sizes) - 2,
-                    frame_rate=core.frame_rate)
+                    frame_rate=core.frame_rate, feature_clip=core.feature_clip)
         state = {k: torch.from_numpy(t[k]) for k in ("feature_mean", "feature_std", "z_ref")}
         state["latent_bank"] = torch.from_numpy(t["latent_bank"]) if "latent_bank" in t else torch.zeros(0, core.latent_dim)
         for name in FORCE_NETS:

@@ -31,6 +31,9 @@ struct DynamicsModel {
   double frame_rate = 30.0;   // the rollout steps one frame at this rate
   Eigen::VectorXf feature_mean;  // pose_dim: f_pose is standardized before the networks
   Eigen::VectorXf feature_std;   // pose_dim, > 0
+  // Standardized features are clamped to [-clip, clip]: motion far outside what the model saw
+  // (mocap noise, other skeletons) then cannot drive the networks to absurd forces.
+  float feature_clip = 5.0f;
   Eigen::VectorXf z_ref;         // latent_dim
   MatrixRM latent_bank;          // N x latent_dim (N may be 0)
   std::array<ForceNet, 4> nets;  // indexed by ForceKind

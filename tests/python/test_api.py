@@ -1,0 +1,104 @@
+"""The Python API over the core: load, read_bvh, pose_features, rollout."""
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import drape
+from drape import procedural
+
+from conftest import MOCAP
+
+
+def test_load_reports_untrained(example):
+    assert example.trained is False
+    assert "UNTRAINED" in example.describe()
+    assert example.dynamics.latent_dim == 128
+    assert example.dynamics.frame_rate == 30.0
+
+
+def test_read_bvh_and_features_of_a_cmu_clip():
+    motion = drape.read_bvh(MOCAP[0])
+    assert motion.rotations.shape == (motion.frames, len(motion.joint_names), 4)
+    assert np.allclose(np.linalg.norm(motion.rotations, axis=-1), 1.0)
+    f = drape.pose_features(motion, fps=30)
+    assert f.shape == (motion.resample(30).frames, 96) and f.dtype == np.float32
+    assert np.isfinite(f).all()
+
+
+def test_rollout_shapes_and_determinism(example):
+    motion = procedural.walk_turn_stop()
+    a = example.dynamics.rollout(motion, groups="drape")
+    b = example.dynamics.rollout(motion, groups="drape")
+    assert a.z.shape == (motion.frames, 128) and a.v.shape == a.z.shape
+    np.testing.assert_array_equal(a.z, b.z)
+    np.testing.assert_array_equal(a.z[0], example.dynamics.z_ref)
+    assert np.abs(a.z[-1] - a.z[0]).max() > 0  # the motion moved the latent
+
+
+def test_rollout_from_features_and_batches(example):
+    f = drape.pose_features(procedural.walk_turn_stop(), "drape")
+    single = example.dynamics.rollout(features=f, init="seed:3")
+    z0 = np.stack([example.dynamics.initial_state("seed:3")[0], example.dynamics.z_ref])
+    batch = example.dynamics.rollout(features=f, init=z0)
+    assert batch.z.shape == (2, len(f), 128)
+    np.testing.assert_allclose(batch.z[0], single.z, rtol=0, atol=1e-6)
+    seqs = example.dynamics.rollout(features=np.stack([f, f[::-1].copy()]), init=z0)
+    assert seqs.z.shape == (2, len(f), 128)
+    assert not np.allclose(seqs.z[0], seqs.z[1])
+
+
+def test_initial_conditions(example):
+    d = example.dynamics
+    np.testing.assert_array_equal(d.initial_state("rest")[0], d.z_ref)
+    np.testing.assert_array_equal(d.initial_state("seed:5"), d.initial_state("seed:5"))
+    assert not np.array_equal(d.initial_state("seed:5"), d.initial_state("seed:6"))
+    with pytest.raises(drape.DrapeError, match="bank has 0 rows"):
+        d.initial_state("bank:0")
+    with pytest.raises(drape.DrapeError, match="not one of"):
+        d.initial_state("middle")
+    with pytest.raises(drape.DrapeError, match="shape"):
+        d.initial_state(np.zeros(5))
+
+
+def test_gains_must_be_non_negative(example):
+    f = np.zeros((10, 96), np.float32)
+    with pytest.raises(drape.DrapeError, match="non-negative"):
+        example.dynamics.rollout(features=f, stiffness=-1)
+
+
+def test_nan_features_are_reported_with_the_frame(example):
+    f = np.zeros((10, 96), np.float32)
+    f[6, 2] = np.nan
+    with pytest.raises(drape.DrapeError, match="frame 6"):
+        example.dynamics.rollout(features=f)
+
+
+def test_explicit_groups_and_missing_joints():
+    motion = procedural.walk_turn_stop()
+    mapping = drape._core.group_preset("drape")
+    f1 = drape.pose_features(motion, mapping)
+    f2 = drape.pose_features(motion, "drape")
+    np.testing.assert_array_equal(f1, f2)
+    del mapping["head"]
+    with pytest.raises(drape.DrapeError, match="'head' is empty"):
+        drape.pose_features(motion, mapping)
+
+
+def test_the_gil_is_released_during_a_rollout(example):
+    f = np.zeros((20000, 96), np.float32)
+    ticks = 0
+    done = threading.Event()
+
+    def roll():
+        example.dynamics.rollout(features=f, threads=1)
+        done.set()
+
+    worker = threading.Thread(target=roll)
+    worker.start()
+    while not done.is_set():
+        ticks += 1
+        time.sleep(0.001)
+    worker.join()
+    assert ticks > 20  # with the GIL held, this thread could not have run during the rollout

@@ -1,0 +1,78 @@
+"""python3 -m drape: outputs, and one clear line on every error."""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import MOCAP
+
+
+def drape_cli(*args):
+    return subprocess.run([sys.executable, "-m", "drape", *map(str, args)], capture_output=True, text=True, timeout=300)
+
+
+def test_info_says_untrained(example_path):
+    r = drape_cli("info", example_path)
+    assert r.returncode == 0, r.stderr
+    assert "UNTRAINED" in r.stdout and "353 -> 256 -> 256 -> 256 -> 256 -> 128" in r.stdout
+
+
+def test_rollout_writes_the_latents(example_path, tmp_path):
+    out = tmp_path / "z.npy"
+    r = drape_cli("rollout", example_path, MOCAP[-1], "--out", out, "--stiffness", "2", "--init", "seed:2")
+    assert r.returncode == 0, r.stderr
+    z = np.load(out)
+    assert z.shape[1] == 128 and np.isfinite(z).all()
+    npz = tmp_path / "z.npz"
+    assert drape_cli("rollout", example_path, MOCAP[-1], "--out", npz).returncode == 0
+    assert set(np.load(npz).files) == {"z", "v", "frame_rate"}
+
+
+def test_rollout_matches_the_python_api(example, example_path, tmp_path):
+    import drape
+    out = tmp_path / "z.npy"
+    assert drape_cli("rollout", example_path, MOCAP[0], "--out", out, "--damping", "0.5").returncode == 0
+    expected = example.dynamics.rollout(drape.read_bvh(MOCAP[0]), damping=0.5).z
+    np.testing.assert_array_equal(np.load(out), expected)
+
+
+@pytest.mark.parametrize("make_args, message", [
+    (lambda d, ex: ["info", d / "missing.glb"], "no such file"),
+    (lambda d, ex: ["info", (d / "junk.glb").write_text("junk") and d / "junk.glb"], "not a glTF binary"),
+    (lambda d, ex: ["rollout", ex, d / "missing.bvh", "--out", d / "z.npy"], "no such file"),
+    (lambda d, ex: ["rollout", ex, (d / "bad.bvh").write_text("HIERARCHY\nROOT x {") and d / "bad.bvh", "--out",
+                    d / "z.npy"], "bad.bvh"),
+    (lambda d, ex: ["rollout", ex, MOCAP[0], "--out", d / "z.npy", "--init", "bank:3"], "bank has 0 rows"),
+    (lambda d, ex: ["rollout", ex, MOCAP[0], "--out", d / "z.npy", "--groups", "quaternius"], "is empty"),
+])
+def test_errors_are_one_line_without_a_traceback(tmp_path, example_path, make_args, message):
+    r = drape_cli(*make_args(tmp_path, example_path))
+    assert r.returncode != 0
+    assert "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], r.stderr
+    assert not (tmp_path / "z.npy").exists()
+
+
+def test_a_negative_gain_is_refused(example_path, tmp_path):
+    r = drape_cli("rollout", example_path, MOCAP[0], "--out", tmp_path / "z.npy", "--stiffness", "-1")
+    assert r.returncode == 2 and "gain must be" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_corrupt_model_is_rejected_and_names_the_problem(example_path, tmp_path):
+    data = bytearray(example_path.read_bytes())
+    data[len(data) // 2] ^= 0x10
+    bad = tmp_path / "corrupt.glb"
+    bad.write_bytes(bytes(data))
+    r = drape_cli("info", bad)
+    assert r.returncode == 1 and "checksum mismatch" in r.stderr
+
+
+def test_bench_prints_json():
+    import json
+    r = drape_cli("bench", "dynamics", "--quick", "--frames", "40")
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout)
+    assert result["cpp"]["batch_1"]["steps_per_s"] > 0
+    assert result["ratio"]["batch_16"]["cpp_over_best_pytorch"] > 0

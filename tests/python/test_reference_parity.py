@@ -1,0 +1,70 @@
+"""The core's rollout equals the PyTorch reference on the same weights."""
+import numpy as np
+import pytest
+import torch
+
+import drape
+from drape.models.dynamics import LatentDynamics, export, load
+
+from conftest import MOCAP
+
+STEPS = 300
+
+
+@pytest.fixture(scope="module")
+def reference(example_path):
+    return load(example_path).eval()
+
+
+def looped_features(example, clip, frames):
+    """Features of the clip at the model's rate, played forward and back until `frames` long
+    (the shorter CMU clips last under 300 frames at 30 fps)."""
+    motion = drape.read_bvh(clip).resample(example.dynamics.frame_rate)
+    rotations = motion.rotations
+    while len(rotations) < frames:
+        rotations = np.concatenate([rotations, rotations[::-1][1:]])
+    looped = drape.Motion(motion.joint_names, motion.parents, motion.offsets, rotations[:frames],
+                          np.broadcast_to(motion.offsets, (frames,) + motion.offsets.shape).copy(), motion.frame_time)
+    return drape.pose_features(looped)
+
+
+def relative_error(a, b):
+    return np.abs(a - b).max() / max(1.0, np.abs(b).max())
+
+
+@pytest.mark.parametrize("clip", MOCAP, ids=lambda p: p.stem)
+def test_core_matches_pytorch_on_each_cmu_clip(example, reference, clip):
+    features = looped_features(example, clip, STEPS + 1)
+    core = example.dynamics.rollout(features=features, init="seed:1", stiffness=1.5, damping=0.8, pose_response=1.2)
+    z0 = torch.from_numpy(example.dynamics.initial_state("seed:1"))
+    with torch.inference_mode():
+        z, v = reference(torch.from_numpy(features)[None], z0, pose=1.2, damping=0.8, spring=1.5)
+    assert relative_error(core.z, z[0].numpy()) < 1e-4
+    assert relative_error(core.v, v[0].numpy()) < 1e-4
+    assert np.abs(core.z[-1] - core.z[0]).max() > 1e-2  # the clip actually drove the latent
+
+
+def test_batched_core_matches_pytorch(example, reference):
+    features = example.dynamics.features(drape.read_bvh(MOCAP[0]))[:120]
+    z0 = np.random.default_rng(0).standard_normal((5, 128)).astype(np.float32)
+    core = example.dynamics.rollout(features=features, init=z0)
+    with torch.inference_mode():
+        z, _ = reference(torch.from_numpy(features)[None], torch.from_numpy(z0))
+    assert relative_error(core.z, z.numpy()) < 1e-4
+
+
+def test_export_round_trips_the_weights(tmp_path):
+    torch.manual_seed(4)
+    model = LatentDynamics(latent_dim=16, width=32, frame_rate=24).init_at_rest()
+    with torch.no_grad():
+        model.latent_bank = torch.randn(7, 16)
+        model.z_ref.copy_(torch.randn(16))
+    path = tmp_path / "m.glb"
+    export(model, path, trained=True, trained_on="a test", command="pytest")
+    back = load(path)
+    for (name, a), (_, b) in zip(model.state_dict().items(), back.state_dict().items()):
+        assert torch.equal(a, b), name
+    avatar = drape.load(path)
+    assert avatar.trained and avatar.provenance.trained_on == "a test"
+    assert avatar.dynamics.bank_size == 7 and avatar.dynamics.frame_rate == 24
+    np.testing.assert_array_equal(avatar.dynamics.initial_state("bank:6")[0], model.latent_bank[6].numpy())
