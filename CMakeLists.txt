@@ -13,6 +13,7 @@ endif()
 # (measured in docs/benchmarks.md). Builds meant for other machines set DRAPE_ARCH=x86-64-v3.
 set(DRAPE_ARCH "native" CACHE STRING "value passed to -march (empty: compiler default)")
 option(DRAPE_BUILD_TESTS "build the GoogleTest suite" ON)
+option(DRAPE_BUILD_BENCHMARKS "build the Google Benchmark micro-benchmarks" ON)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(TinyGLTF REQUIRED)
@@ -23,6 +24,9 @@ find_package(pybind11 CONFIG REQUIRED)
 
 add_subdirectory(core)
 add_subdirectory(bindings)
+if(DRAPE_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()
 if(DRAPE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests/cpp)

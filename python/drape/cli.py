@@ -96,6 +96,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "example-model":
             from .example_model import make_example_model
+            os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
             make_example_model(args.out)
             print(f"wrote {args.out} (untrained example model)")
             return 0

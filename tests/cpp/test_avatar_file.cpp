@@ -129,7 +129,7 @@ TEST(AvatarFile, RejectsWhatIsNotAnAvatar) {
 }
 
 TEST(AvatarFile, RejectsMismatchedTensors) {
-  nlohmann::json dyn = {{"latent_dim", 8}, {"pose_dim", 96}, {"frame_rate", 30}, {"layers", {}}};
+  nlohmann::json dyn = {{"latent_dim", 8}, {"pose_dim", 96}, {"frame_rate", 30}, {"feature_clip", 5}, {"layers", {}}};
   std::vector<std::string> groups(kGroupNames.begin(), kGroupNames.end());
   dyn["groups"] = groups;
   const nlohmann::json base = {{"format_version", 1}, {"provenance", {{"trained", false}}}, {"dynamics", dyn}};
