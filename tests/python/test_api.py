@@ -102,3 +102,23 @@ def test_the_gil_is_released_during_a_rollout(example):
         time.sleep(0.001)
     worker.join()
     assert ticks > 20  # with the GIL held, this thread could not have run during the rollout
+
+
+def test_bad_motion_arrays_are_refused():
+    good = procedural.walk_turn_stop(seconds=1.0)
+    args = [good.joint_names, good.parents, good.offsets, good.rotations, good.translations, good.frame_time]
+    drape.Motion(*args)
+    nan = good.rotations.copy()
+    nan[3, 2, 0] = np.nan
+    with pytest.raises(drape.DrapeError, match="non-finite value at frame 3, joint 'chest'"):
+        drape.Motion(*args[:3], nan, *args[4:])
+    with pytest.raises(drape.DrapeError, match="unit quaternion"):
+        drape.Motion(*args[:3], good.rotations * 2, *args[4:])
+    with pytest.raises(drape.DrapeError, match="rotations must be"):
+        drape.Motion(*args[:3], good.rotations[:, :-1], *args[4:])
+    with pytest.raises(drape.DrapeError, match="frame time"):
+        drape.Motion(*args[:5], 0.0)
+    bad_parents = good.parents.copy()
+    bad_parents[1] = 5
+    with pytest.raises(drape.DrapeError, match="parent"):
+        drape.Motion(args[0], bad_parents, *args[2:])
