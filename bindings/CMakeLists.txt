@@ -6,5 +6,7 @@ pybind11_add_module(_core
   io.cpp
 )
 target_link_libraries(_core PRIVATE drape_core)
-# The module lands inside the Python package so `import drape` finds it from the source tree.
-set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_SOURCE_DIR}/python/drape)
+# The module lands inside the Python package so `import drape` finds it from the source tree;
+# builds for comparison (other -march values) put theirs elsewhere.
+set(DRAPE_MODULE_DIR "${PROJECT_SOURCE_DIR}/python/drape" CACHE PATH "where drape._core is written")
+set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${DRAPE_MODULE_DIR})

@@ -7,6 +7,7 @@
 PYBIND11_MODULE(_core, m) {
   m.doc() = "Drape's compiled core (C++). Use the `drape` package rather than this module directly.";
   m.attr("__version__") = DRAPE_VERSION;
+  m.attr("BUILD_ARCH") = DRAPE_BUILD_ARCH;  // the -march the core was compiled for
   auto error = pybind11::register_exception<drape::Error>(m, "DrapeError", PyExc_ValueError);
   pybind11::register_exception<drape::NonFiniteError>(m, "NonFiniteError", error.ptr());
   drape::bind_math(m);

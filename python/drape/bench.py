@@ -63,7 +63,7 @@ def bench_dynamics(frames: int = 2000, quick: bool = False) -> dict:
         "benchmark": "latent dynamics rollout",
         "sizes": {"latent_dim": 128, "pose_features": 96, "width": 256, "hidden_layers": 4, "networks": 4},
         "frames": frames, "threads": THREADS, "cpu": platform.processor() or platform.machine(),
-        "torch": torch.__version__, "cpp": {}, "pytorch": {}, "ratio": {},
+        "torch": torch.__version__, "core_march": _core.BUILD_ARCH, "cpp": {}, "pytorch": {}, "ratio": {},
     }
     for batch in (1, 16):
         z0 = np.zeros((batch, 128), np.float32)
