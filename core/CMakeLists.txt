@@ -9,6 +9,7 @@ add_library(drape_core STATIC
   src/dynamics/rollout.cpp
   src/io/avatar_file.cpp
   src/io/glb.cpp
+  src/io/file.cpp
 )
 target_include_directories(drape_core PUBLIC include)
 target_link_libraries(drape_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json)

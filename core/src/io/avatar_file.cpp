@@ -2,10 +2,9 @@
 
 #include <tiny_gltf.h>
 
-#include <filesystem>
-#include <fstream>
 
 #include "drape/error.hpp"
+#include "drape/io/file.hpp"
 #include "drape/motion/joint_groups.hpp"
 #include "glb.hpp"
 
@@ -118,16 +117,8 @@ Avatar parse_avatar(const std::vector<unsigned char>& bytes, const std::string& 
 }
 
 Avatar read_avatar(const std::string& path) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) throw Error(path + ": no such file");
-  const auto size = std::filesystem::file_size(path, ec);
-  if (ec) throw Error(path + ": cannot read file size");
-  if (size > kMaxFileBytes) throw Error(path + ": larger than 4 GiB; not an avatar file");
-  std::ifstream in(path, std::ios::binary);
-  std::vector<unsigned char> bytes(size);
-  in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size));
-  if (!in) throw Error(path + ": read failed");
-  return parse_avatar(bytes, path);
+  const std::string bytes = read_file(path, kMaxFileBytes, "4 GiB; not an avatar file");
+  return parse_avatar(std::vector<unsigned char>(bytes.begin(), bytes.end()), path);
 }
 
 std::vector<unsigned char> serialize_avatar(const Avatar& a) {
@@ -169,19 +160,7 @@ std::vector<unsigned char> serialize_avatar(const Avatar& a) {
 
 void write_avatar(const std::string& path, const Avatar& avatar) {
   const std::vector<unsigned char> bytes = serialize_avatar(avatar);
-  const std::string tmp = path + ".tmp-drape";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw Error(path + ": cannot open for writing");
-    out.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
-    if (!out) throw Error(path + ": write failed");
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    throw Error(path + ": cannot replace file");
-  }
+  write_file_atomically(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
 }  // namespace drape

@@ -1,15 +1,15 @@
 #include "drape/motion/bvh.hpp"
 
 #include <array>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
-#include <fstream>
 #include <sstream>
 #include <vector>
 
 #include "drape/error.hpp"
+#include "drape/io/file.hpp"
 
 namespace drape {
 namespace {
@@ -206,19 +206,7 @@ Motion parse_bvh(std::string_view text, const std::string& source) {
   return m;
 }
 
-Motion read_bvh(const std::string& path) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) throw Error(path + ": no such file");
-  const auto size = std::filesystem::file_size(path, ec);
-  if (ec) throw Error(path + ": cannot read file size");
-  if (size > kMaxFileBytes) throw Error(path + ": file is larger than 2 GiB");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path + ": cannot open file");
-  std::string text(size, '\0');
-  in.read(text.data(), std::streamsize(size));
-  if (!in) throw Error(path + ": read failed");
-  return parse_bvh(text, path);
-}
+Motion read_bvh(const std::string& path) { return parse_bvh(read_file(path, kMaxFileBytes, "2 GiB"), path); }
 
 std::string format_bvh(const Motion& m) {
   m.validate();
@@ -268,22 +256,6 @@ std::string format_bvh(const Motion& m) {
   return out.str();
 }
 
-void write_bvh(const std::string& path, const Motion& motion) {
-  const std::string text = format_bvh(motion);
-  // Write beside the target, then rename, so a failure never leaves a half-written file.
-  const std::string tmp = path + ".tmp-drape";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw Error(path + ": cannot open for writing");
-    out << text;
-    if (!out) throw Error(path + ": write failed");
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    throw Error(path + ": cannot replace file");
-  }
-}
+void write_bvh(const std::string& path, const Motion& motion) { write_file_atomically(path, format_bvh(motion)); }
 
 }  // namespace drape
