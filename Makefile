@@ -8,7 +8,7 @@ VPY := $(VENV)/bin/python
 BUILD := build
 JOBS ?= 2
 EXAMPLE := examples/drape-example.glb
-APT_PACKAGES := g++ cmake make libeigen3-dev pybind11-dev libtinygltf-dev nlohmann-json3-dev \
+APT_PACKAGES := g++ cmake make python3-dev python3-venv libeigen3-dev pybind11-dev libtinygltf-dev nlohmann-json3-dev \
                 libgtest-dev libgmock-dev libbenchmark-dev blender python3-numpy xvfb xauth
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 

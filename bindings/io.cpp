@@ -21,7 +21,10 @@ void bind_io(py::module_& m) {
   py::class_<Avatar>(m, "Avatar")
       .def(py::init<>())
       .def_readwrite("provenance", &Avatar::provenance)
-      .def_readwrite("dynamics", &Avatar::dynamics);
+      // A copy: a reference into the optional would dangle once the field is reassigned.
+      .def_property(
+          "dynamics", [](const Avatar& a) { return a.dynamics; },
+          [](Avatar& a, std::optional<DynamicsModel> d) { a.dynamics = std::move(d); });
   m.def("read_avatar", &read_avatar, py::arg("path"), py::call_guard<py::gil_scoped_release>());
   m.def("write_avatar", &write_avatar, py::arg("path"), py::arg("avatar"), py::call_guard<py::gil_scoped_release>());
 }

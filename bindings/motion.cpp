@@ -54,6 +54,8 @@ void bind_motion(py::module_& m) {
                              [](const Motion& mo) { return from_vec3s(mo.translations, {mo.frames, mo.joints(), 3}); },
                              "(frames, joints, 3) local translations, file units")
       .def("resample", &resample, py::arg("fps"), py::call_guard<py::gil_scoped_release>())
+      .def("starts_with_reference_frame", &starts_with_reference_frame)
+      .def("drop_leading_frames", &drop_leading_frames, py::arg("count"))
       .def("__repr__", [](const Motion& mo) {
         return "<drape.Motion " + std::to_string(mo.joints()) + " joints, " + std::to_string(mo.frames) + " frames at " +
                std::to_string(mo.fps()) + " fps>";
@@ -61,9 +63,9 @@ void bind_motion(py::module_& m) {
 
   m.def("read_bvh", &read_bvh, py::arg("path"), py::call_guard<py::gil_scoped_release>());
   m.def("parse_bvh", [](const std::string& text, const std::string& name) { return parse_bvh(text, name); },
-        py::arg("text"), py::arg("source_name") = "<bvh>");
-  m.def("write_bvh", &write_bvh, py::arg("path"), py::arg("motion"));
-  m.def("format_bvh", &format_bvh, py::arg("motion"));
+        py::arg("text"), py::arg("source_name") = "<bvh>", py::call_guard<py::gil_scoped_release>());
+  m.def("write_bvh", &write_bvh, py::arg("path"), py::arg("motion"), py::call_guard<py::gil_scoped_release>());
+  m.def("format_bvh", &format_bvh, py::arg("motion"), py::call_guard<py::gil_scoped_release>());
 
   py::class_<JointGroups>(m, "JointGroups", "Which of the 14 anatomical groups each joint belongs to.")
       .def_property_readonly("group_of_joint", [](const JointGroups& g) { return from_ints(g.group_of_joint); })

@@ -103,4 +103,12 @@ def main(argv: list[str] | None = None) -> int:
     except (_core.DrapeError, OSError) as e:
         print(f"drape: error: {e}", file=sys.stderr)
         return 1
+    except MemoryError:
+        print("drape: error: out of memory (the input is too large for this machine)", file=sys.stderr)
+        return 1
+    except Exception as e:  # a bug in Drape: still one line, with a way to see the traceback
+        if os.environ.get("DRAPE_DEBUG"):
+            raise
+        print(f"drape: internal error: {type(e).__name__}: {e} (set DRAPE_DEBUG=1 for the traceback)", file=sys.stderr)
+        return 1
     return 2

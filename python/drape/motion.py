@@ -12,9 +12,16 @@ from . import _core
 GroupSpec = Union[None, str, Mapping[str, Sequence[str]], _core.JointGroups]
 
 
-def read_bvh(path: os.PathLike | str) -> _core.Motion:
-    """Reads a BVH file (any channel order, End Sites, root or per-joint translation)."""
-    return _core.read_bvh(os.fspath(path))
+def read_bvh(path: os.PathLike | str, drop_reference_frame: bool = True) -> _core.Motion:
+    """Reads a BVH file (any channel order, End Sites, root or per-joint translation).
+
+    Some converters (CMU's MotionBuilder-friendly BVH among them) put a reference pose before
+    the clip, which would hit the dynamics as a violent first step; with
+    `drop_reference_frame` such a frame is dropped (see Motion.starts_with_reference_frame)."""
+    motion = _core.read_bvh(os.fspath(path))
+    if drop_reference_frame and motion.starts_with_reference_frame():
+        motion = motion.drop_leading_frames(1)
+    return motion
 
 
 def write_bvh(path: os.PathLike | str, motion: _core.Motion) -> None:

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <functional>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -68,7 +69,89 @@ std::vector<unsigned char> crafted(nlohmann::json ext, int tensor_len = 96) {
   return w.finish(std::move(ext), "test");
 }
 
+// Re-encodes a valid file after `edit` changed its JSON (and maybe its binary chunk), with a
+// correct checksum, so the reader's checks behind the checksum are reached.
+std::vector<unsigned char> resealed(const std::vector<unsigned char>& file,
+                                    const std::function<void(nlohmann::json&, std::vector<unsigned char>&)>& edit) {
+  std::uint32_t json_len, bin_len;
+  std::memcpy(&json_len, file.data() + 12, 4);
+  std::memcpy(&bin_len, file.data() + 20 + json_len, 4);
+  nlohmann::json root = nlohmann::json::parse(file.begin() + 20, file.begin() + 20 + json_len);
+  std::vector<unsigned char> bin(file.begin() + 28 + json_len, file.begin() + 28 + json_len + bin_len);
+  edit(root, bin);
+  const std::string placeholder = "fnv1a64:0000000000000000";
+  root["extensions"]["DRAPE_avatar"]["checksum"] = placeholder;
+  std::string json = root.dump();
+  while (json.size() % 4) json += ' ';
+  std::vector<unsigned char> out(12);
+  const auto put = [&](std::uint32_t v) {
+    const auto* p = reinterpret_cast<const unsigned char*>(&v);
+    out.insert(out.end(), p, p + 4);
+  };
+  put(std::uint32_t(json.size()));
+  put(0x4E4F534A);
+  out.insert(out.end(), json.begin(), json.end());
+  if (!bin.empty()) {
+    put(std::uint32_t(bin.size()));
+    put(0x004E4942);
+    out.insert(out.end(), bin.begin(), bin.end());
+  }
+  const std::uint32_t header[3] = {0x46546C67, 2, std::uint32_t(out.size())};
+  std::memcpy(out.data(), header, 12);
+  const std::string sum = glb::checksum(out.data(), out.size());
+  const std::string text(out.begin(), out.end());
+  const std::size_t at = text.find(placeholder);
+  std::copy(sum.begin(), sum.end(), out.begin() + long(at));
+  return out;
+}
+
 }  // namespace
+
+TEST(AvatarFile, ResealingAnUnchangedFileKeepsItValid) {
+  const auto bytes = serialize_avatar(avatar());
+  EXPECT_EQ(error_of(resealed(bytes, [](nlohmann::json&, std::vector<unsigned char>&) {})), "");
+}
+
+TEST(AvatarFile, RejectsBadTensorsBehindAValidChecksum) {
+  const auto bytes = serialize_avatar(avatar());
+  using Edit = std::function<void(nlohmann::json&, std::vector<unsigned char>&)>;
+  const auto z_ref = [](nlohmann::json& j) -> nlohmann::json& {
+    return j["accessors"][j["extensions"]["DRAPE_avatar"]["tensors"]["dynamics.z_ref"]["accessor"].get<int>()];
+  };
+  const std::vector<std::pair<Edit, std::string>> cases{
+      {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["tensors"]["dynamics.z_ref"]["accessor"] = 9999; },
+       "accessor 9999, which does not exist"},
+      {[&](auto& j, auto&) { z_ref(j)["componentType"] = 5123; }, "float32 SCALAR"},
+      {[&](auto& j, auto&) { z_ref(j)["count"] = 7; }, "holds 7 values"},
+      {[&](auto& j, auto&) { z_ref(j)["byteOffset"] = 1 << 20; }, "past the end"},
+      {[&](auto& j, auto&) { j["bufferViews"][z_ref(j)["bufferView"].template get<int>()]["byteOffset"] = 1 << 30; },
+       "past the end"},
+      {[&](auto& j, auto&) { j["bufferViews"][z_ref(j)["bufferView"].template get<int>()]["byteStride"] = 8; },
+       "tightly packed"},
+      {[&](auto& j, auto& bin) {
+         const auto& view = j["bufferViews"][z_ref(j)["bufferView"].template get<int>()];
+         const float nan = std::nanf("");
+         std::memcpy(bin.data() + view["byteOffset"].template get<std::size_t>(), &nan, 4);
+       },
+       "'dynamics.z_ref' holds a non-finite value"},
+      {[](auto& j, auto&) { j["extensionsRequired"] = {"KHR_draco_mesh_compression"}; }, "requires glTF extension"},
+      {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["dynamics"]["hidden_activation"] = "relu"; }, "not supported"},
+      {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["dynamics"]["latent_dim"] = 9; }, "dynamics.z_ref"},
+      {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["dynamics"]["layers"]["mass"] = 2; }, "network 'mass'"},
+      {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["tensors"]["dynamics.z_ref"]["shape"] = {2, 4}; },
+       "shape [8]"},
+      {[](auto& j, auto& bin) {
+         j["buffers"][0]["uri"] = "data:application/octet-stream;base64,AAAA";
+         j["buffers"][0]["byteLength"] = 3;
+         bin.clear();
+       },
+       "buffer"},
+  };
+  for (const auto& [edit, needle] : cases) {
+    const std::string err = error_of(resealed(bytes, edit));
+    EXPECT_NE(err.find(needle), std::string::npos) << "got: '" << err << "' wanted: " << needle;
+  }
+}
 
 TEST(AvatarFile, RoundTripsEveryTensorAndTheProvenance) {
   const Avatar a = avatar();
@@ -129,7 +212,8 @@ TEST(AvatarFile, RejectsWhatIsNotAnAvatar) {
 }
 
 TEST(AvatarFile, RejectsMismatchedTensors) {
-  nlohmann::json dyn = {{"latent_dim", 8}, {"pose_dim", 96}, {"frame_rate", 30}, {"feature_clip", 5}, {"layers", {}}};
+  nlohmann::json dyn = {{"latent_dim", 8}, {"pose_dim", 96}, {"frame_rate", 30}, {"feature_clip", 5},
+                        {"hidden_activation", "gelu"}, {"layers", {}}};
   std::vector<std::string> groups(kGroupNames.begin(), kGroupNames.end());
   dyn["groups"] = groups;
   const nlohmann::json base = {{"format_version", 1}, {"provenance", {{"trained", false}}}, {"dynamics", dyn}};

@@ -168,6 +168,34 @@ TEST(Bvh, EveryTruncationIsAnErrorNotACrash) {
   }
 }
 
+TEST(Bvh, AllocationsAreBoundedByWhatTheFileCanHold) {
+  // No channels at all, or a frame count that the joints would turn into gigabytes.
+  std::string none = "HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 0\n}\nMOTION\nFrames: 300000000\nFrame Time: 0.1\n";
+  EXPECT_THROW(parse_bvh(none), Error);
+  std::string many = "HIERARCHY\nROOT j0\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n";
+  for (int i = 1; i < 200; ++i) many += "JOINT j" + std::to_string(i) + "\n{\nOFFSET 0 0 0\nCHANNELS 0\n}\n";
+  many += "}\nMOTION\nFrames: 1000000\nFrame Time: 0.1\n" + std::string(2'000'000, '0');
+  try {
+    parse_bvh(many);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("absurdly large"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Bvh, FindsTheReferenceFrameSomeConvertersPutFirst) {
+  for (const char* clip : {"cmu_01_01_jumps_turn.bvh", "cmu_16_27_walk_turn.bvh", "cmu_93_03_charleston.bvh"})
+    EXPECT_TRUE(starts_with_reference_frame(read_bvh(shared(clip)))) << clip;
+  for (const char* clip : {"cmu_131_01_walk_stop.bvh", "cmu_60_10_salsa_m.bvh"})
+    EXPECT_FALSE(starts_with_reference_frame(read_bvh(shared(clip)))) << clip;
+  const Motion m = read_bvh(shared("cmu_16_27_walk_turn.bvh"));
+  const Motion trimmed = drop_leading_frames(m, 1);
+  EXPECT_EQ(trimmed.frames, m.frames - 1);
+  EXPECT_TRUE(same_rotation(trimmed.rotation(0, 3), m.rotation(1, 3)));
+  EXPECT_FALSE(starts_with_reference_frame(trimmed));
+  EXPECT_THROW(drop_leading_frames(m, m.frames), Error);
+}
+
 TEST(Bvh, DeepNestingIsRefused) {
   std::string text = "HIERARCHY\nROOT j0\n{\nOFFSET 0 0 0\nCHANNELS 0\n";
   for (int i = 1; i < 400; ++i) text += "JOINT j" + std::to_string(i) + "\n{\nOFFSET 0 0 0\nCHANNELS 0\n";

@@ -79,16 +79,43 @@ TEST(PoseFeatures, MirroredMotionHasZeroSymmetryFeatures) {
   const Rig rig;
   const int J = int(rig.names.size()), T = 30;
   Clip c(T, J);
+  const std::vector<std::string> limbs{"upper_arm", "lower_arm", "hand", "upper_leg", "lower_leg", "foot", "toe"};
   for (int t = 0; t < T; ++t)
-    for (const char* limb : {"upper_arm", "lower_arm", "hand", "upper_leg", "lower_leg", "foot", "toe"}) {
-      const Vec3 w(std::sin(0.3 * t) * 0.8, 0.2 * std::cos(0.7 * t), 0.4 * std::sin(0.11 * t * t));
+    for (std::size_t l = 0; l < limbs.size(); ++l) {
+      const double k = 1.0 + 0.37 * double(l);  // a different motion for every limb
+      const Vec3 w(std::sin(0.3 * k * t) * 0.8, 0.2 * std::cos(0.7 * t + k), 0.4 * std::sin(0.11 * k * t * t));
       // Mirroring across the sagittal plane (x -> -x) maps a rotation vector (x, y, z) to (x, -y, -z).
-      c.rot[std::size_t(t) * J + rig.j(std::string(limb) + ".L")] = so3_exp(w);
-      c.rot[std::size_t(t) * J + rig.j(std::string(limb) + ".R")] = so3_exp(Vec3(w.x(), -w.y(), -w.z()));
+      c.rot[std::size_t(t) * J + rig.j(limbs[l] + ".L")] = so3_exp(w);
+      c.rot[std::size_t(t) * J + rig.j(limbs[l] + ".R")] = so3_exp(Vec3(w.x(), -w.y(), -w.z()));
     }
   const FeatureMatrix f = features(rig, c);
   EXPECT_GT(f.leftCols(84).cwiseAbs().maxCoeff(), 1.0f);
   EXPECT_LT(f.rightCols(12).cwiseAbs().maxCoeff(), 1e-3f);
+  // The same motion on one side only does show.
+  for (int t = 0; t < T; ++t) c.rot[std::size_t(t) * J + rig.j("lower_arm.R")] = Quat::Identity();
+  EXPECT_GT(features(rig, c).col(84 + 2 * 4).cwiseAbs().maxCoeff(), 0.1f);
+}
+
+TEST(PoseFeatures, LegsBesideThePelvisCountRelativeToIt) {
+  // Quaternius-style: the legs hang off a non-deforming root beside the pelvis instead of under it.
+  const Rig a;
+  Rig b;
+  b.names.insert(b.names.begin(), "root");
+  for (int& parent : b.parents) parent += 1;
+  b.parents.insert(b.parents.begin(), -1);
+  for (const char* leg : {"upper_leg.L", "upper_leg.R"}) b.parents[b.j(leg)] = 0;
+  const int Ja = int(a.names.size()), Jb = int(b.names.size()), T = 40;
+  Clip ca(T, Ja), cb(T, Jb);
+  for (int t = 0; t < T; ++t)
+    for (int j = 0; j < Ja; ++j) {
+      const Quat q = so3_exp(Vec3(0.4 * std::sin(0.2 * t + j), 0.3 * std::cos(0.1 * t * j), 0.2 * std::sin(0.05 * t)));
+      ca.rot[std::size_t(t) * Ja + j] = q;
+      cb.rot[std::size_t(t) * Jb + b.j(a.names[j])] = q;
+    }
+  for (int t = 0; t < T; ++t)
+    for (const char* leg : {"upper_leg.L", "upper_leg.R"})  // same world rotation as under the pelvis
+      cb.rot[std::size_t(t) * Jb + b.j(leg)] = ca.rot[std::size_t(t) * Ja] * ca.rot[std::size_t(t) * Ja + a.j(leg)];
+  EXPECT_LT((features(a, ca) - features(b, cb)).cwiseAbs().maxCoeff(), 1e-4f);
 }
 
 TEST(PoseFeatures, PlaceAndFacingDoNotMatterButTurningDoes) {
@@ -109,12 +136,23 @@ TEST(PoseFeatures, PlaceAndFacingDoNotMatterButTurningDoes) {
   EXPECT_GT((s.col(at(kCore, 1)) - a.col(at(kCore, 1))).cwiseAbs().maxCoeff(), 1.0f);
 }
 
-TEST(PoseFeatures, BvhTranslationDoesNotEnter) {
-  Motion m = read_bvh(std::string(DRAPE_SHARED_DATA) + "/mocap/cmu_16_27_walk_turn.bvh");
+TEST(PoseFeatures, TurningAndMovingARealClipChangesNothing) {
+  const Motion m = read_bvh(std::string(DRAPE_SHARED_DATA) + "/mocap/cmu_16_27_walk_turn.bvh");
   const JointGroups g = resolve_joint_groups(m.skeleton.joint_names);
-  const FeatureMatrix a = pose_features(m, g);
-  for (int f = 0; f < m.frames; ++f) m.translations[std::size_t(f) * m.joints()] += Vec3(5, -1, 3);
-  EXPECT_EQ((a - pose_features(m, g)).cwiseAbs().maxCoeff(), 0.0f);
+  Motion moved = m;
+  const Quat turn(Eigen::AngleAxisd(1.3, Vec3::UnitY()));
+  for (int f = 0; f < m.frames; ++f) {
+    const std::size_t root = std::size_t(f) * m.joints();
+    moved.rotations[root] = turn * m.rotations[root];
+    moved.translations[root] = turn * m.translations[root] + Vec3(500, -3, 270);
+  }
+  const FeatureMatrix a = pose_features(m, g), b = pose_features(moved, g);
+  EXPECT_LT((a - b).cwiseAbs().maxCoeff(), 1e-3f * std::max(1.0f, a.cwiseAbs().maxCoeff()));
+  // Tilting the whole clip is not a change of facing: it shows.
+  Motion tilted = m;
+  for (int f = 0; f < m.frames; ++f)
+    tilted.rotations[std::size_t(f) * m.joints()] = Quat(Eigen::AngleAxisd(0.5, Vec3::UnitX())) * m.rotations[std::size_t(f) * m.joints()];
+  EXPECT_GT((pose_features(tilted, g).col(6 * 12) - a.col(6 * 12)).cwiseAbs().maxCoeff(), 0.1f);
 }
 
 TEST(PoseFeatures, SingleFrameIsAtRest) {

@@ -133,14 +133,21 @@ TEST(Rollout, BatchesAndThreadsGiveTheSameNumbers) {
 }
 
 TEST(Rollout, ReportsTheFrameWhereTheStateBlewUp) {
-  DynamicsModel m = small_model(4, true, {1.0f, -30.0f, 5.0f, -30.0f});  // damping far beyond the stable range
-  try {
-    rollout(m, random_features(100), 1, 100, m.z_ref.transpose(), Gains{}, 2);
-    FAIL() << "diverged silently";
-  } catch (const NonFiniteError& e) {
-    EXPECT_GE(e.frame, 1);
-    EXPECT_NE(std::string(e.what()).find("frame " + std::to_string(e.frame)), std::string::npos);
+  // Damping far beyond the stable range: v grows by a factor ~5e13 a frame, so float32
+  // overflows at frame 3 (1e13, 5e26, then 3e40).
+  DynamicsModel m = small_model(4, true, {1.0f, -30.0f, 5.0f, -30.0f});
+  for (int threads : {1, 2}) {
+    try {
+      rollout(m, random_features(100), 1, 100, MatrixRM(m.z_ref.transpose().replicate(3, 1)), Gains{}, threads);
+      FAIL() << "diverged silently";
+    } catch (const NonFiniteError& e) {
+      EXPECT_EQ(e.frame, 3);
+      EXPECT_EQ(e.batch, 0);
+      EXPECT_NE(std::string(e.what()).find("frame 3 of batch row 0"), std::string::npos) << e.what();
+    }
   }
+  // With no pose force and a start at rest nothing moves, so the same model is fine.
+  EXPECT_NO_THROW(rollout(m, random_features(100), 1, 100, m.z_ref.transpose(), Gains{0.0, 1.0, 1.0}));
 }
 
 TEST(Rollout, RejectsBadInputs) {
@@ -149,7 +156,11 @@ TEST(Rollout, RejectsBadInputs) {
   const MatrixRM z0 = m.z_ref.transpose();
   EXPECT_THROW(rollout(m, f, 1, 11, z0, Gains{}), Error);
   EXPECT_THROW(rollout(m, f, 1, 10, MatrixRM::Zero(1, 3), Gains{}), Error);
-  EXPECT_THROW(rollout(m, f, 2, 5, z0, Gains{}), Error);
+  EXPECT_THROW(rollout(m, f, 2, 5, MatrixRM::Zero(3, 4), Gains{}), Error);
+  // One initial state for two sequences starts both from it.
+  const RolloutResult both = rollout(m, f, 2, 5, z0, Gains{});
+  EXPECT_EQ(both.batch, 2);
+  EXPECT_EQ(both.z.row(5), z0.row(0));
   f(7, 3) = std::numeric_limits<float>::infinity();
   try {
     rollout(m, f, 1, 10, z0, Gains{});

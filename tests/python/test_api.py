@@ -47,6 +47,17 @@ def test_rollout_from_features_and_batches(example):
     seqs = example.dynamics.rollout(features=np.stack([f, f[::-1].copy()]), init=z0)
     assert seqs.z.shape == (2, len(f), 128)
     assert not np.allclose(seqs.z[0], seqs.z[1])
+    from_rest = example.dynamics.rollout(features=np.stack([f, f[::-1].copy()]))  # one start for both
+    np.testing.assert_array_equal(from_rest.z[:, 0], np.stack([example.dynamics.z_ref] * 2))
+    np.testing.assert_array_equal(from_rest.z[1], example.dynamics.rollout(features=f[::-1].copy()).z)
+
+
+def test_reference_frames_are_dropped_unless_asked(tmp_path):
+    clip = next(p for p in MOCAP if "16_27" in p.name)
+    raw = drape.read_bvh(clip, drop_reference_frame=False)
+    clean = drape.read_bvh(clip)
+    assert clean.frames == raw.frames - 1
+    np.testing.assert_array_equal(clean.rotations[0], raw.rotations[1])
 
 
 def test_initial_conditions(example):

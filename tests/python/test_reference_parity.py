@@ -32,6 +32,10 @@ def relative_error(a, b):
     return np.abs(a - b).max() / max(1.0, np.abs(b).max())
 
 
+def test_the_shared_clips_are_there():
+    assert len(MOCAP) >= 8, "../shared/data/mocap is missing: the parity tests below would not run"
+
+
 @pytest.mark.parametrize("clip", MOCAP, ids=lambda p: p.stem)
 def test_core_matches_pytorch_on_each_cmu_clip(example, reference, clip):
     features = looped_features(example, clip, STEPS + 1)

@@ -27,30 +27,44 @@ FeatureMatrix pose_features(const PoseSequence& p, const JointGroups& groups, co
   for (int j = 0; j < p.joints; ++j)
     if (p.parents[j] >= j || p.parents[j] < -1) throw Error("pose features: a parent must precede its child");
 
-  // Grouped joints, and which of them stand at the top of the grouped hierarchy.
-  std::vector<int> joints;
-  std::vector<bool> top;
-  for (int j = 0; j < p.joints; ++j) {
-    if (groups.group_of_joint[j] < 0) continue;
-    bool has_grouped_ancestor = false;
-    for (int a = p.parents[j]; a >= 0; a = p.parents[a]) has_grouped_ancestor |= groups.group_of_joint[a] >= 0;
-    joints.push_back(j);
-    top.push_back(!has_grouped_ancestor);
-  }
-  const int T = p.frames, G = int(joints.size());
-  const auto rot = [&](int t, int j) -> const Quat& { return p.rotations[std::size_t(t) * p.joints + j]; };
-  const auto ref = [&](int j) { return p.reference.empty() ? Quat::Identity() : p.reference[j]; };
-  for (std::size_t i = 0; i < std::size_t(T) * p.joints; ++i)
+  const int T = p.frames, J = p.joints;
+  for (std::size_t i = 0; i < std::size_t(T) * J; ++i)
     if (!p.rotations[i].coeffs().allFinite() || std::abs(p.rotations[i].squaredNorm() - 1) > 1e-3)
-      throw Error("pose features: rotation at frame " + std::to_string(i / p.joints) + ", joint " +
-                  std::to_string(i % p.joints) + " is not a finite unit quaternion");
+      throw Error("pose features: rotation at frame " + std::to_string(i / J) + ", joint " + std::to_string(i % J) +
+                  " is not a finite unit quaternion");
 
-  // World rotation of a top joint: its local rotation composed with its (ungrouped) ancestors'.
-  const auto world = [&](int t, int j, bool rest) {
-    Quat q = rest ? ref(j) : rot(t, j);
-    for (int a = p.parents[j]; a >= 0; a = p.parents[a]) q = (rest ? ref(a) : rot(t, a)) * q;
-    return q.normalized();
-  };
+  // The pelvis is the shallowest joint of the core group. Every other grouped joint enters
+  // through its rotation relative to its nearest grouped ancestor (so ungrouped joints in
+  // between, like CMU's hip offsets, are composed in), or relative to the pelvis when it has
+  // none (legs hanging beside the pelvis off a non-deforming root).
+  std::vector<int> depth(J), anchor(J, -1), joints;
+  for (int j = 0; j < J; ++j) depth[j] = p.parents[j] < 0 ? 0 : depth[p.parents[j]] + 1;
+  int pelvis = -1;
+  for (int j = 0; j < J; ++j)
+    if (groups.group_of_joint[j] == kCoreGroup && (pelvis < 0 || depth[j] < depth[pelvis])) pelvis = j;
+  if (pelvis < 0) throw Error("pose features: joint group 'core' is empty");
+  for (int j = 0; j < J; ++j) {
+    if (groups.group_of_joint[j] < 0) continue;
+    joints.push_back(j);
+    if (j == pelvis) continue;
+    anchor[j] = pelvis;
+    for (int a = p.parents[j]; a >= 0; a = p.parents[a])
+      if (groups.group_of_joint[a] >= 0) {
+        anchor[j] = a;
+        break;
+      }
+  }
+  const int G = int(joints.size());
+
+  // World rotations, frame by frame, and of the reference pose.
+  const auto ref = [&](int j) { return p.reference.empty() ? Quat::Identity() : p.reference[j]; };
+  std::vector<Quat> world(std::size_t(T) * J), world_ref(J);
+  for (int j = 0; j < J; ++j) world_ref[j] = p.parents[j] < 0 ? ref(j) : (world_ref[p.parents[j]] * ref(j)).normalized();
+  for (int t = 0; t < T; ++t) {
+    Quat* w = world.data() + std::size_t(t) * J;
+    const Quat* r = p.rotations + std::size_t(t) * J;
+    for (int j = 0; j < J; ++j) w[j] = p.parents[j] < 0 ? r[j] : (w[p.parents[j]] * r[j]).normalized();
+  }
 
   Kinematics k;
   const std::size_t n = std::size_t(T) * G;
@@ -61,11 +75,13 @@ FeatureMatrix pose_features(const PoseSequence& p, const JointGroups& groups, co
   const double inv_dt = 1.0 / p.frame_time;
   for (int i = 0; i < G; ++i) {
     const int j = joints[i];
-    const Quat rest = top[i] ? remove_twist(world(0, j, true), up) : ref(j);
+    // The pelvis keeps its world rotation; xi drops its heading about `up`.
+    const auto relative = [&](const Quat* w) { return j == pelvis ? w[j] : (w[anchor[j]].conjugate() * w[j]).normalized(); };
+    const Quat rest = j == pelvis ? remove_twist(world_ref[j], up) : relative(world_ref.data());
     Quat prev;
     for (int t = 0; t < T; ++t) {
-      const Quat cur = top[i] ? world(t, j, false) : rot(t, j);
-      const Quat pose = top[i] ? remove_twist(cur, up) : cur;
+      const Quat cur = relative(world.data() + std::size_t(t) * J);
+      const Quat pose = j == pelvis ? remove_twist(cur, up) : cur;
       k.xi[std::size_t(t) * G + i] = so3_log(rest.conjugate() * pose);
       if (t > 0) k.omega[std::size_t(t) * G + i] = so3_log(prev.conjugate() * cur) * inv_dt;
       prev = cur;

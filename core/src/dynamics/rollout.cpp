@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <exception>
+#include <mutex>
 #include <thread>
 #include <unsupported/Eigen/SpecialFunctions>
 
@@ -16,30 +18,36 @@ namespace {
 
 constexpr int kChunk = 64;  // frames whose pose part of the first layer is computed at once
 
-// Threads meet once per step; spinning keeps the hand-off well under a microsecond.
+// Threads meet once per step; spinning keeps the hand-off well under a microsecond. A worker
+// that fails aborts the barrier so the others stop instead of waiting forever.
 class SpinBarrier {
  public:
   explicit SpinBarrier(int n) : n_(n) {}
-  void wait() {
+  // False once aborted.
+  bool wait() {
     const int gen = generation_.load(std::memory_order_acquire);
     if (count_.fetch_add(1, std::memory_order_acq_rel) == n_ - 1) {
       count_.store(0, std::memory_order_relaxed);
       generation_.fetch_add(1, std::memory_order_release);
-      return;
+      return !aborted_.load(std::memory_order_acquire);
     }
     for (int spins = 0; generation_.load(std::memory_order_acquire) == gen; ++spins) {
+      if (aborted_.load(std::memory_order_acquire)) return false;
       if (spins < 20000) {
         _mm_pause();
       } else {
         std::this_thread::yield();
       }
     }
+    return !aborted_.load(std::memory_order_acquire);
   }
+  void abort() { aborted_.store(true, std::memory_order_release); }
 
  private:
   const int n_;
   std::atomic<int> count_{0};
   std::atomic<int> generation_{0};
+  std::atomic<bool> aborted_{false};
 };
 
 // One force network packed for the kernel; its first layer is split into the pose columns
@@ -70,9 +78,9 @@ void check_inputs(const DynamicsModel& model, const MatrixRM& features, int feat
   if (frames < 1) throw Error("rollout needs at least one frame");
   if (z0.rows() < 1 || z0.cols() != model.latent_dim)
     throw Error("initial states must be a (batch, " + std::to_string(model.latent_dim) + ") array");
-  if (feature_batch != 1 && feature_batch != z0.rows())
-    throw Error("give one pose sequence, or one per initial state (" + std::to_string(z0.rows()) + "), not " +
-                std::to_string(feature_batch));
+  if (feature_batch != 1 && z0.rows() != 1 && feature_batch != z0.rows())
+    throw Error("give one pose sequence, one initial state, or as many sequences as initial states (" +
+                std::to_string(z0.rows()) + "), not " + std::to_string(feature_batch));
   if (features.rows() != Eigen::Index(feature_batch) * frames || features.cols() != model.pose_dim)
     throw Error("pose features must be a (" + std::to_string(feature_batch) + " x " + std::to_string(frames) + ", " +
                 std::to_string(model.pose_dim) + ") array");
@@ -88,9 +96,11 @@ void check_inputs(const DynamicsModel& model, const MatrixRM& features, int feat
 }  // namespace
 
 RolloutResult rollout(const DynamicsModel& model, const MatrixRM& features, int feature_batch, int frames,
-                      const MatrixRM& z0, const Gains& gains, int threads) {
+                      const MatrixRM& z0_in, const Gains& gains, int threads) {
   model.validate();
-  check_inputs(model, features, feature_batch, frames, z0, gains);
+  check_inputs(model, features, feature_batch, frames, z0_in, gains);
+  // One initial state for many sequences starts every sequence from it.
+  const MatrixRM z0 = z0_in.rows() == 1 && feature_batch > 1 ? MatrixRM(z0_in.replicate(feature_batch, 1)) : z0_in;
   const int K = int(z0.rows()), D = model.latent_dim, P = model.pose_dim;
   const int S = 2 * D + 1;
 
@@ -116,6 +126,8 @@ RolloutResult rollout(const DynamicsModel& model, const MatrixRM& features, int 
   SpinBarrier barrier(workers);
   std::atomic<long> failed_frame{-1}, failed_batch{-1};
 
+  std::mutex failure_lock;
+  std::exception_ptr failure;
   const auto work = [&](int worker) {
     std::vector<int> mine;
     for (int n = worker; n < 4; n += workers) mine.push_back(n);
@@ -179,7 +191,7 @@ RolloutResult rollout(const DynamicsModel& model, const MatrixRM& features, int 
           }
         }
       }
-      if (workers > 1) barrier.wait();
+      if (workers > 1 && !barrier.wait()) return;
       // Every worker integrates the same numbers into its own copy of the state, so no second
       // barrier is needed; the outputs are double-buffered by step parity.
       const float ap = float(gains.pose), ad = float(gains.damping), as = float(gains.spring);
@@ -212,14 +224,26 @@ RolloutResult rollout(const DynamicsModel& model, const MatrixRM& features, int 
     }
   };
 
-  if (workers == 1) {
-    work(0);
-  } else {
-    std::vector<std::thread> pool;
-    for (int w = 1; w < workers; ++w) pool.emplace_back(work, w);
-    work(0);
+  const auto guarded = [&](int worker) {
+    try {
+      work(worker);
+    } catch (...) {
+      const std::lock_guard<std::mutex> lock(failure_lock);
+      if (!failure) failure = std::current_exception();
+      barrier.abort();
+    }
+  };
+  std::vector<std::thread> pool;
+  try {
+    for (int w = 1; w < workers; ++w) pool.emplace_back(guarded, w);
+  } catch (...) {
+    barrier.abort();
     for (auto& th : pool) th.join();
+    throw Error("rollout could not start its worker threads");
   }
+  guarded(0);
+  for (auto& th : pool) th.join();
+  if (failure) std::rethrow_exception(failure);
   if (failed_frame >= 0)
     throw NonFiniteError("rollout diverged: the latent state became non-finite at frame " +
                              std::to_string(failed_frame.load()) +

@@ -59,6 +59,9 @@ DynamicsModel read_dynamics(const tinygltf::Model& model, const json& ext, const
   const json& clip = member(d, "feature_clip", "dynamics", source);
   if (!clip.is_number()) throw Error(source + ": dynamics.feature_clip must be a number");
   m.feature_clip = clip.get<float>();
+  const json& activation = member(d, "hidden_activation", "dynamics", source);
+  if (!activation.is_string() || activation.get<std::string>() != "gelu")
+    throw Error(source + ": dynamics.hidden_activation " + activation.dump() + " is not supported (Drape's networks use \"gelu\")");
   const json& groups = member(d, "groups", "dynamics", source);
   if (!groups.is_array() || groups.size() != kGroupNames.size())
     throw Error(source + ": dynamics.groups must list the 14 joint groups");

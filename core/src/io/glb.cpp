@@ -68,26 +68,6 @@ void check_container(const std::vector<unsigned char>& b, const std::string& sou
   }
 }
 
-nlohmann::json to_json(const tinygltf::Value& v) {
-  switch (v.Type()) {
-    case tinygltf::BOOL_TYPE: return v.Get<bool>();
-    case tinygltf::INT_TYPE: return v.Get<int>();
-    case tinygltf::REAL_TYPE: return v.Get<double>();
-    case tinygltf::STRING_TYPE: return v.Get<std::string>();
-    case tinygltf::ARRAY_TYPE: {
-      nlohmann::json a = nlohmann::json::array();
-      for (std::size_t i = 0; i < v.ArrayLen(); ++i) a.push_back(to_json(v.Get(int(i))));
-      return a;
-    }
-    case tinygltf::OBJECT_TYPE: {
-      nlohmann::json o = nlohmann::json::object();
-      for (const auto& key : v.Keys()) o[key] = to_json(v.Get(key));
-      return o;
-    }
-    default: return nullptr;
-  }
-}
-
 tinygltf::Value to_value(const nlohmann::json& j) {
   if (j.is_boolean()) return tinygltf::Value(j.get<bool>());
   if (j.is_number_integer()) return tinygltf::Value(j.get<int>());
@@ -152,10 +132,20 @@ nlohmann::json parse(const std::vector<unsigned char>& bytes, const std::string&
     fail(source, std::string("malformed glTF: ") + e.what());
   }
   if (!ok) fail(source, "malformed glTF: " + (err.empty() ? std::string("parser gave no reason") : err));
-  const auto it = model.extensions.find(kExtension);
-  if (it == model.extensions.end()) fail(source, "no DRAPE_avatar extension: a glTF file, but not a Drape avatar");
-  nlohmann::json ext = to_json(it->second);
+  // The extension is read from the JSON text itself: tinygltf narrows integers to int.
+  const std::size_t json_len = u32(bytes.data() + 12);
+  const nlohmann::json root = nlohmann::json::parse(bytes.begin() + 20, bytes.begin() + 20 + long(json_len), nullptr, false);
+  if (root.is_discarded() || !root.is_object()) fail(source, "malformed glTF: the JSON chunk does not parse");
+  if (root.contains("extensionsRequired"))
+    for (const auto& name : root["extensionsRequired"])
+      if (!name.is_string() || name.get<std::string>() != kExtension)
+        fail(source, "requires glTF extension " + name.dump() + ", which Drape does not support");
+  if (!root.contains("extensions") || !root["extensions"].is_object() || !root["extensions"].contains(kExtension))
+    fail(source, "no DRAPE_avatar extension: a glTF file, but not a Drape avatar");
+  nlohmann::json ext = root["extensions"][kExtension];
   if (!ext.is_object()) fail(source, "DRAPE_avatar extension is not an object");
+  if (!model.buffers.empty() && !model.buffers[0].uri.empty())
+    fail(source, "buffer 0 must be the file's binary chunk, not a URI");
   // The checksum covers every byte of the file, with its own digits read as zeros, so a flipped
   // bit anywhere is caught.
   if (!ext.contains("checksum") || !ext["checksum"].is_string()) fail(source, "DRAPE_avatar has no checksum");

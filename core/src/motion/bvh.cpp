@@ -16,7 +16,7 @@ namespace {
 
 constexpr std::size_t kMaxFileBytes = std::size_t(1) << 31;
 constexpr int kMaxJoints = 4096;
-constexpr long kMaxValues = 400'000'000;  // frames x channels
+constexpr long kMaxValues = 50'000'000;  // frames x max(channels, joints): bounds what is allocated
 
 enum class Channel { Xpos, Ypos, Zpos, Xrot, Yrot, Zrot };
 
@@ -176,7 +176,10 @@ Motion parse_bvh(std::string_view text, const std::string& source) {
   if (!(m.frame_time > 0) || m.frame_time > 3600) tz.fail("frame time must be in (0, 3600] seconds");
   long channel_count = 0;
   for (const auto& c : chans) channel_count += long(c.channels.size());
-  if (frames > kMaxValues / std::max(1L, channel_count)) tz.fail("frame count " + std::to_string(frames) + " is absurdly large");
+  if (channel_count == 0) tz.fail("no joint has any channels, so there is no motion to read");
+  const long joints = m.skeleton.joint_count();
+  if (frames > kMaxValues / std::max(channel_count, joints))
+    tz.fail("frame count " + std::to_string(frames) + " is absurdly large for " + std::to_string(joints) + " joints");
   // Every value takes at least two bytes ("0 "), which bounds a lying frame count before allocating.
   if (std::size_t(frames) * std::size_t(channel_count) > text.size())
     tz.fail("file declares " + std::to_string(frames) + " frames but is too short to hold them");

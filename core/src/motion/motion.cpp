@@ -1,5 +1,6 @@
 #include "drape/motion/motion.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -34,6 +35,37 @@ void Motion::validate() const {
       throw Error("rotation at frame " + std::to_string(i / joints()) + ", joint '" +
                   skeleton.joint_names[i % joints()] + "' is not a unit quaternion");
   }
+}
+
+namespace {
+
+// Largest rotation angle between two frames, over the joints.
+double largest_step(const Motion& m, int f0, int f1) {
+  double worst = 0;
+  for (int j = 0; j < m.joints(); ++j)
+    worst = std::max(worst, m.rotation(f0, j).angularDistance(m.rotation(f1, j)));
+  return worst;
+}
+
+}  // namespace
+
+bool starts_with_reference_frame(const Motion& m) {
+  if (m.frames < 3) return false;
+  const double first = largest_step(m, 0, 1);
+  double later = 0;
+  for (int f = 1; f + 1 < std::min(m.frames, 12); ++f) later = std::max(later, largest_step(m, f, f + 1));
+  return first > 20.0 * M_PI / 180.0 && first > 5.0 * later;
+}
+
+Motion drop_leading_frames(const Motion& motion, int first) {
+  if (first < 0 || first >= motion.frames) throw Error("cannot drop " + std::to_string(first) + " of " +
+                                                       std::to_string(motion.frames) + " frames");
+  Motion out = motion;
+  const auto n = std::ptrdiff_t(first) * motion.joints();
+  out.frames = motion.frames - first;
+  out.rotations.erase(out.rotations.begin(), out.rotations.begin() + n);
+  out.translations.erase(out.translations.begin(), out.translations.begin() + n);
+  return out;
 }
 
 Motion resample(const Motion& motion, double fps) {

@@ -126,6 +126,9 @@ class LatentDynamics(nn.Module):
     def from_core(cls, core: _core.DynamicsModel) -> "LatentDynamics":
         t = core.tensors()
         sizes = core.layer_sizes["pose_force"]
+        if any(s != sizes for s in core.layer_sizes.values()):
+            raise _core.DrapeError(f"the force networks have different layer sizes ({core.layer_sizes}); "
+                                   "the PyTorch reference needs them equal")
         model = cls(core.latent_dim, core.pose_dim, width=sizes[1], hidden_layers=len(sizes) - 2,
                     frame_rate=core.frame_rate, feature_clip=core.feature_clip)
         state = {k: torch.from_numpy(t[k]) for k in ("feature_mean", "feature_std", "z_ref")}

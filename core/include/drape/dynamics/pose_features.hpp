@@ -5,9 +5,11 @@
 //
 // Conventions (docs/ARCHITECTURE.md, "Pose features"):
 // - omega, alpha, eta are finite differences over the frame time, in rad/s, rad/s^2, rad/s^3.
-// - The motion's top grouped joint (the pelvis) enters through its world rotation: xi with the
-//   heading about `up` removed (so where the character faces does not matter), omega from the
-//   full world rotation (so turning and spinning show). Root translation does not enter.
+// - The pelvis (the shallowest joint of the core group) enters through its world rotation: xi
+//   with the heading about `up` removed (so where the character faces does not matter), omega
+//   from the full world rotation (so turning and spinning show). Every other grouped joint
+//   enters through its rotation relative to its nearest grouped ancestor, or to the pelvis.
+//   Root translation does not enter.
 // - Before the first frame the motion is taken to continue at the first frame's angular
 //   velocity: omega_0 = omega_1, and alpha, eta start at zero instead of spiking.
 #include <Eigen/Core>

@@ -23,9 +23,10 @@ struct RolloutResult {
   MatrixRM v;
 };
 
-// features: (feature_batch * frames) x pose_dim raw f_pose, feature_batch is 1 (shared by every
-// initial state) or `batch`. z0: batch x latent_dim. Deterministic for the same inputs and any
-// thread count. Throws NonFiniteError with the frame and batch row of the first NaN or inf.
+// features: (feature_batch * frames) x pose_dim raw f_pose. z0: rows x latent_dim. Either one
+// sequence for every initial state (feature_batch 1), one initial state for every sequence
+// (rows 1), or one of each per batch row. Deterministic for the same inputs and any thread
+// count. Throws NonFiniteError with the frame and batch row of the first NaN or inf.
 RolloutResult rollout(const DynamicsModel& model, const MatrixRM& features, int feature_batch, int frames,
                       const MatrixRM& z0, const Gains& gains, int threads = 2);
 

@@ -39,6 +39,14 @@ struct Motion {
   void validate() const;  // throws drape::Error on inconsistent sizes or non-finite values
 };
 
+// True when frame 0 looks like the reference pose some converters (CMU's MotionBuilder-friendly
+// BVH among them) put before the clip: some joint jumps by more than 20 degrees from frame 0 to
+// frame 1, over five times the largest step between any of the next ten frames.
+bool starts_with_reference_frame(const Motion& motion);
+
+// Frames [first, frames) of the motion.
+Motion drop_leading_frames(const Motion& motion, int first);
+
 // Resamples to `fps` over the same duration: rotations by slerp, translations linearly.
 // Frame k of the result lies at time k / fps; the last one at or before the clip's end.
 Motion resample(const Motion& motion, double fps);
