@@ -124,6 +124,15 @@ void bind_dynamics(py::module_& m) {
       .def_property_readonly("frame_rate", [](const DynamicsModel& d) { return d.frame_rate; })
       .def_property_readonly("feature_clip", [](const DynamicsModel& d) { return d.feature_clip; })
       .def_property_readonly("bank_size", [](const DynamicsModel& d) { return int(d.latent_bank.rows()); })
+      .def_property(
+          "joint_groups", [](const DynamicsModel& d) { return d.joint_groups; },
+          [](DynamicsModel& d, std::map<std::string, std::vector<std::string>> groups) {
+            DynamicsModel changed = d;
+            changed.joint_groups = std::move(groups);
+            changed.validate();
+            d = std::move(changed);
+          },
+          "group -> joint names of the skeleton the model was trained on ({} when unknown)")
       .def_property_readonly("layer_sizes", [](const DynamicsModel& d) {
         py::dict out;
         for (int n = 0; n < 4; ++n) {

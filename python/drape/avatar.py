@@ -75,7 +75,14 @@ class Dynamics:
         return rng.standard_normal((1, self.latent_dim)).astype(np.float32)
 
     def features(self, motion: _core.Motion, groups: GroupSpec = None) -> np.ndarray:
-        """Pose features of `motion` at this model's frame rate."""
+        """Pose features of `motion` at this model's frame rate. Without `groups`, motion on the
+        skeleton the model was trained on uses the model's own joint groups, other motion the
+        name presets."""
+        if groups is None:
+            own = self._model.joint_groups
+            names = set(motion.joint_names)
+            if own and all(j in names for joints in own.values() for j in joints):
+                groups = own
         return pose_features(motion, groups, fps=self.frame_rate)
 
     def rollout(self, motion: _core.Motion | None = None, *, features: np.ndarray | None = None,
@@ -129,7 +136,11 @@ class AvatarModel:
             lines.append("dynamics         none")
         else:
             sizes = d.core.layer_sizes
+            own = d.core.joint_groups
+            skeleton = (f"{sum(map(len, own.values()))} joints of its skeleton in 14 groups" if own
+                        else "none stored (name presets)")
             lines += [f"dynamics         d_z={d.latent_dim}, pose features=96, {d.frame_rate:g} fps, latent bank of {d.bank_size}",
+                      f"joint groups     {skeleton}",
                       *(f"  {name:<14} {' -> '.join(map(str, s))}" for name, s in sizes.items())]
         return "\n".join(lines)
 

@@ -30,7 +30,7 @@ def run_demo(out_dir: str, model_path: str | None = None, stiffness: float = 1.0
     motion_path = out / "walk_turn_stop.bvh"
     write_bvh(motion_path, procedural.walk_turn_stop(fps=model.dynamics.frame_rate))
     motion = read_bvh(motion_path)
-    result = model.dynamics.rollout(motion, groups="drape", stiffness=stiffness, damping=damping,
+    result = model.dynamics.rollout(motion, stiffness=stiffness, damping=damping,
                                     pose_response=pose_response)
     distance = np.linalg.norm(result.z - model.dynamics.z_ref, axis=1)
     latents_path = out / "latents.npz"

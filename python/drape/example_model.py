@@ -6,7 +6,7 @@ import os
 import numpy as np
 import torch
 
-from . import procedural
+from . import _core, procedural
 from .models.dynamics import LatentDynamics, export
 from .motion import pose_features
 
@@ -36,6 +36,7 @@ def make_example_model(path: os.PathLike | str, seed: int = 0, command: str = ""
         model.feature_mean.copy_(torch.from_numpy(f.mean(0)))
         model.feature_std.copy_(torch.from_numpy(pooled_std(f)))
     model.zero_pose_force_at(torch.from_numpy(f[0]))  # the clip starts standing still
+    model.joint_groups = _core.group_preset("drape")
     export(model, path, trained=False, command=command or f"python3 -m drape example-model --out {os.fspath(path)}",
            note=NOTE)
     return model

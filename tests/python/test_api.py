@@ -133,3 +133,12 @@ def test_bad_motion_arrays_are_refused():
     bad_parents[1] = 5
     with pytest.raises(drape.DrapeError, match="parent"):
         drape.Motion(args[0], bad_parents, *args[2:])
+
+
+def test_the_model_groups_its_own_skeleton(example, tmp_path):
+    assert example.dynamics.core.joint_groups == drape._core.group_preset("drape")
+    motion = procedural.walk_turn_stop()
+    np.testing.assert_array_equal(example.dynamics.features(motion),
+                                  drape.pose_features(motion, example.dynamics.core.joint_groups, fps=30))
+    with pytest.raises(drape.DrapeError, match="all 14 groups"):
+        example.dynamics.core.joint_groups = {"head": ["head"]}

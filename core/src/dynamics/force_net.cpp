@@ -1,8 +1,10 @@
+#include <algorithm>
 #include <cmath>
 #include <string>
 
 #include "drape/dynamics/model.hpp"
 #include "drape/error.hpp"
+#include "drape/motion/joint_groups.hpp"
 
 namespace drape {
 namespace {
@@ -30,6 +32,14 @@ void DynamicsModel::validate() const {
   if (latent_bank.rows() > 0 && latent_bank.cols() != latent_dim)
     throw Error("latent bank rows must have " + std::to_string(latent_dim) + " entries");
   check_finite(latent_bank.data(), latent_bank.size(), "latent bank");
+  if (!joint_groups.empty()) {
+    if (joint_groups.size() != kGroupNames.size()) throw Error("the model's joint groups must list all 14 groups");
+    for (const auto& [group, joints] : joint_groups) {
+      if (std::find(kGroupNames.begin(), kGroupNames.end(), group) == kGroupNames.end())
+        throw Error("the model's joint groups name an unknown group '" + group + "'");
+      if (joints.empty()) throw Error("the model's joint group '" + group + "' is empty");
+    }
+  }
   for (int n = 0; n < 4; ++n) {
     const ForceNet& net = nets[n];
     const std::string name = std::string("network '") + kForceNetNames[n] + "'";

@@ -69,6 +69,17 @@ DynamicsModel read_dynamics(const tinygltf::Model& model, const json& ext, const
     if (!groups[g].is_string() || groups[g].get<std::string>() != kGroupNames[g])
       throw Error(source + ": dynamics.groups[" + std::to_string(g) + "] should be '" + std::string(kGroupNames[g]) +
                   "'; this file uses a feature layout Drape does not know");
+  if (d.contains("joint_groups")) {
+    const json& jg = d["joint_groups"];
+    if (!jg.is_object()) throw Error(source + ": dynamics.joint_groups must map group names to joint names");
+    for (const auto& [group, joints] : jg.items()) {
+      if (!joints.is_array()) throw Error(source + ": dynamics.joint_groups." + group + " must be a list of joint names");
+      for (const auto& name : joints) {
+        if (!name.is_string()) throw Error(source + ": dynamics.joint_groups." + group + " holds a non-string");
+        m.joint_groups[group].push_back(name.get<std::string>());
+      }
+    }
+  }
   const auto tensor = [&](const std::string& name) { return glb::read_tensor(model, tensors, name, source); };
   m.feature_mean = vector_of(tensor("dynamics.feature_mean"), m.pose_dim, "dynamics.feature_mean", source);
   m.feature_std = vector_of(tensor("dynamics.feature_std"), m.pose_dim, "dynamics.feature_std", source);
@@ -146,6 +157,7 @@ std::vector<unsigned char> serialize_avatar(const Avatar& a) {
                        {"groups", std::vector<std::string>(kGroupNames.begin(), kGroupNames.end())},
                        {"hidden_activation", "gelu"},
                        {"layers", layers}};
+    if (!m.joint_groups.empty()) ext["dynamics"]["joint_groups"] = m.joint_groups;
     w.add_tensor("dynamics.feature_mean", {m.pose_dim}, m.feature_mean.data());
     w.add_tensor("dynamics.feature_std", {m.pose_dim}, m.feature_std.data());
     w.add_tensor("dynamics.z_ref", {m.latent_dim}, m.z_ref.data());

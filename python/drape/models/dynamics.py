@@ -47,6 +47,7 @@ class LatentDynamics(nn.Module):
         super().__init__()
         self.latent_dim, self.pose_dim, self.frame_rate = latent_dim, pose_dim, float(frame_rate)
         self.feature_clip = float(feature_clip)
+        self.joint_groups: dict[str, list[str]] = {}  # of the skeleton trained on, when known
         in_dim = pose_dim + 2 * latent_dim + 1
         self.nets = nn.ModuleDict({name: ForceMLP(in_dim, latent_dim, width, hidden_layers, name in POSITIVE)
                                    for name in FORCE_NETS})
@@ -120,7 +121,9 @@ class LatentDynamics(nn.Module):
         return {k: v.detach().cpu().float().contiguous().numpy() for k, v in out.items()}
 
     def to_core(self) -> _core.DynamicsModel:
-        return _core.DynamicsModel.from_tensors(self.core_tensors(), self.frame_rate, self.feature_clip)
+        core = _core.DynamicsModel.from_tensors(self.core_tensors(), self.frame_rate, self.feature_clip)
+        core.joint_groups = self.joint_groups
+        return core
 
     @classmethod
     def from_core(cls, core: _core.DynamicsModel) -> "LatentDynamics":
@@ -140,6 +143,7 @@ class LatentDynamics(nn.Module):
                 state[f"{key}.bias"] = torch.from_numpy(t[f"{name}.{i}.bias"])
         model.latent_bank = state["latent_bank"]
         model.load_state_dict(state)
+        model.joint_groups = core.joint_groups
         return model
 
 

@@ -4,6 +4,7 @@
 // [f_pose (standardized); z_{t-1}; v_{t-1}; |v_{t-1}|].
 #include <Eigen/Core>
 #include <array>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -36,6 +37,9 @@ struct DynamicsModel {
   float feature_clip = 5.0f;
   Eigen::VectorXf z_ref;         // latent_dim
   MatrixRM latent_bank;          // N x latent_dim (N may be 0)
+  // Group -> joint names of the skeleton the model was trained on (empty when unknown); motion
+  // on that skeleton is grouped by it rather than by name presets.
+  std::map<std::string, std::vector<std::string>> joint_groups;
   std::array<ForceNet, 4> nets;  // indexed by ForceKind
 
   int input_dim() const { return pose_dim + 2 * latent_dim + 1; }
