@@ -68,6 +68,19 @@ struct PackedNet {
 
 using Buffer = std::vector<float>;
 
+// torch's softplus (log1p(exp(x)), x itself above 20), vectorized: Eigen's log1p is scalar. As
+// max(x, 0) + log1p(exp(-|x|)) it never overflows; log1p(u) = log(w) u / (w - 1) with w = 1 + u
+// keeps full precision for tiny u (Goldberg's identity), which masses near zero need.
+Eigen::ArrayXf softplus(const Eigen::ArrayXf& x) {
+  // Each step is evaluated on its own: inside select() Eigen would fall back to scalar log.
+  const Eigen::ArrayXf u = (-x.abs()).exp();
+  const Eigen::ArrayXf w = 1.0f + u;
+  const Eigen::ArrayXf ratio = w.log() * u / (w - 1.0f);
+  const Eigen::ArrayXf log1p_u = (w == 1.0f).select(u, ratio);
+  const Eigen::ArrayXf small = x.max(0.0f) + log1p_u;
+  return (x > 20.0f).select(x, small);
+}
+
 void gelu(Buffer& x, std::size_t n) {
   auto a = Eigen::Map<Eigen::ArrayXf>(x.data(), Eigen::Index(n));
   a = 0.5f * a * (1.0f + (a * float(M_SQRT1_2)).erf());
@@ -185,7 +198,7 @@ RolloutResult rollout(const DynamicsModel& model, const MatrixRM& features, int 
         for (int k = 0; k < K; ++k) {
           const auto y = Eigen::Map<const Eigen::ArrayXf>(h.data() + std::size_t(k) * width, D);
           if (net.positive) {
-            out[n].row(k) = (y > 20.0f).select(y, y.exp().log1p()).transpose();  // torch's threshold
+            out[n].row(k) = softplus(y).transpose();
           } else {
             out[n].row(k) = y.transpose();
           }
