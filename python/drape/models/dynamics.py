@@ -42,12 +42,14 @@ class ForceMLP(nn.Module):
 
 
 class LatentDynamics(nn.Module):
+    __jit_ignored_attributes__ = ["joint_groups"]  # metadata for the file, not for TorchScript
+
     def __init__(self, latent_dim: int = 128, pose_dim: int = 96, width: int = 256, hidden_layers: int = 4,
                  frame_rate: float = 30.0, feature_clip: float = 5.0):
         super().__init__()
         self.latent_dim, self.pose_dim, self.frame_rate = latent_dim, pose_dim, float(frame_rate)
         self.feature_clip = float(feature_clip)
-        self.joint_groups: dict[str, list[str]] = {}  # of the skeleton trained on, when known
+        self.joint_groups = {}  # group -> joint names of the skeleton trained on, when known
         in_dim = pose_dim + 2 * latent_dim + 1
         self.nets = nn.ModuleDict({name: ForceMLP(in_dim, latent_dim, width, hidden_layers, name in POSITIVE)
                                    for name in FORCE_NETS})
