@@ -19,9 +19,12 @@ inline void check_shape(const pybind11::array& a, const std::vector<long>& shape
   bool ok = a.ndim() == pybind11::ssize_t(shape.size());
   for (std::size_t i = 0; ok && i < shape.size(); ++i) ok = shape[i] < 0 || a.shape(i) == shape[i];
   if (!ok) {
-    std::string want = "(";
-    for (std::size_t i = 0; i < shape.size(); ++i) want += (i ? ", " : "") + (shape[i] < 0 ? std::string("n") : std::to_string(shape[i]));
-    throw Error(name + " must have shape " + want + (shape.size() == 1 ? ",)" : ")"));
+    std::string want;
+    for (std::size_t i = 0; i < shape.size(); ++i) {
+      if (i) want.append(", ");
+      want.append(shape[i] < 0 ? std::string("n") : std::to_string(shape[i]));
+    }
+    throw Error(name + " must have shape (" + want + (shape.size() == 1 ? ",)" : ")"));
   }
 }
 

@@ -13,7 +13,8 @@ add_library(drape_core STATIC
 )
 target_include_directories(drape_core PUBLIC include)
 target_link_libraries(drape_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json)
-target_compile_options(drape_core PRIVATE -Wall -Wextra -Wpedantic)
+# GCC 12 reports false maybe-uninitialized warnings inside its AVX-512 headers (through Eigen).
+target_compile_options(drape_core PRIVATE -Wall -Wextra -Wpedantic -Wno-maybe-uninitialized)
 if(DRAPE_ARCH)
   target_compile_options(drape_core PUBLIC -march=${DRAPE_ARCH})
 endif()
