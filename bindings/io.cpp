@@ -24,7 +24,8 @@ void bind_io(py::module_& m) {
       // A copy: a reference into the optional would dangle once the field is reassigned.
       .def_property(
           "dynamics", [](const Avatar& a) { return a.dynamics; },
-          [](Avatar& a, std::optional<DynamicsModel> d) { a.dynamics = std::move(d); });
+          [](Avatar& a, std::optional<DynamicsModel> d) { a.dynamics = std::move(d); },
+          "A copy of the dynamics model (None when absent): change it, then assign it back.");
   m.def("read_avatar", &read_avatar, py::arg("path"), py::call_guard<py::gil_scoped_release>());
   m.def("write_avatar", &write_avatar, py::arg("path"), py::arg("avatar"), py::call_guard<py::gil_scoped_release>());
 }

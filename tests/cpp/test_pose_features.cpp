@@ -147,7 +147,8 @@ TEST(PoseFeatures, TurningAndMovingARealClipChangesNothing) {
     moved.translations[root] = turn * m.translations[root] + Vec3(500, -3, 270);
   }
   const FeatureMatrix a = pose_features(m, g), b = pose_features(moved, g);
-  EXPECT_LT((a - b).cwiseAbs().maxCoeff(), 1e-3f * std::max(1.0f, a.cwiseAbs().maxCoeff()));
+  for (int c = 0; c < kPoseFeatureCount; ++c)  // each column against its own scale
+    EXPECT_LE((a.col(c) - b.col(c)).cwiseAbs().maxCoeff(), 1e-5f * std::max(1.0f, a.col(c).cwiseAbs().maxCoeff())) << c;
   // Tilting the whole clip is not a change of facing: it shows.
   Motion tilted = m;
   for (int f = 0; f < m.frames; ++f)

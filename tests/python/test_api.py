@@ -135,10 +135,24 @@ def test_bad_motion_arrays_are_refused():
         drape.Motion(args[0], bad_parents, *args[2:])
 
 
-def test_the_model_groups_its_own_skeleton(example, tmp_path):
+def test_the_model_groups_its_own_skeleton(example, example_path, tmp_path):
+    from drape.models.dynamics import export, load
     assert example.dynamics.core.joint_groups == drape._core.group_preset("drape")
+    # A model whose stored groups differ from the preset (wrists swapped) must follow them.
+    swapped = drape._core.group_preset("drape")
+    swapped["left_wrist"], swapped["right_wrist"] = swapped["right_wrist"], swapped["left_wrist"]
+    reference = load(example_path)
+    reference.joint_groups = swapped
+    export(reference, tmp_path / "swapped.glb", trained=False)
+    model = drape.load(tmp_path / "swapped.glb")
     motion = procedural.walk_turn_stop()
-    np.testing.assert_array_equal(example.dynamics.features(motion),
-                                  drape.pose_features(motion, example.dynamics.core.joint_groups, fps=30))
+    own = model.dynamics.features(motion)
+    np.testing.assert_array_equal(own, drape.pose_features(motion, swapped, fps=30))
+    assert not np.array_equal(own, drape.pose_features(motion, "drape", fps=30))
     with pytest.raises(drape.DrapeError, match="all 14 groups"):
         example.dynamics.core.joint_groups = {"head": ["head"]}
+
+
+def test_zero_sequences_are_refused(example):
+    with pytest.raises(drape.DrapeError, match="at least one pose sequence"):
+        example.dynamics.rollout(features=np.zeros((0, 10, 96), np.float32))

@@ -70,7 +70,9 @@ using Buffer = std::vector<float>;
 
 // torch's softplus (log1p(exp(x)), x itself above 20), vectorized: Eigen's log1p is scalar. As
 // max(x, 0) + log1p(exp(-|x|)) it never overflows; log1p(u) = log(w) u / (w - 1) with w = 1 + u
-// keeps full precision for tiny u (Goldberg's identity), which masses near zero need.
+// keeps full precision for tiny u (Goldberg's identity), which masses near zero need. Below
+// about -87 the vector exp flushes to 0 where torch returns a subnormal; a mass that small
+// overflows the step either way, and the rollout reports it.
 Eigen::ArrayXf softplus(const Eigen::ArrayXf& x) {
   // Each step is evaluated on its own: inside select() Eigen would fall back to scalar log.
   const Eigen::ArrayXf u = (-x.abs()).exp();
@@ -89,6 +91,7 @@ void gelu(Buffer& x, std::size_t n) {
 void check_inputs(const DynamicsModel& model, const MatrixRM& features, int feature_batch, int frames,
                   const MatrixRM& z0, const Gains& gains) {
   if (frames < 1) throw Error("rollout needs at least one frame");
+  if (feature_batch < 1) throw Error("rollout needs at least one pose sequence");
   if (z0.rows() < 1 || z0.cols() != model.latent_dim)
     throw Error("initial states must be a (batch, " + std::to_string(model.latent_dim) + ") array");
   if (feature_batch != 1 && z0.rows() != 1 && feature_batch != z0.rows())

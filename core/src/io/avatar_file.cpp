@@ -74,6 +74,7 @@ DynamicsModel read_dynamics(const tinygltf::Model& model, const json& ext, const
     if (!jg.is_object()) throw Error(source + ": dynamics.joint_groups must map group names to joint names");
     for (const auto& [group, joints] : jg.items()) {
       if (!joints.is_array()) throw Error(source + ": dynamics.joint_groups." + group + " must be a list of joint names");
+      m.joint_groups[group];  // an empty list stays visible to validate()
       for (const auto& name : joints) {
         if (!name.is_string()) throw Error(source + ": dynamics.joint_groups." + group + " holds a non-string");
         m.joint_groups[group].push_back(name.get<std::string>());

@@ -136,6 +136,8 @@ nlohmann::json parse(const std::vector<unsigned char>& bytes, const std::string&
   const std::size_t json_len = u32(bytes.data() + 12);
   const nlohmann::json root = nlohmann::json::parse(bytes.begin() + 20, bytes.begin() + 20 + long(json_len), nullptr, false);
   if (root.is_discarded() || !root.is_object()) fail(source, "malformed glTF: the JSON chunk does not parse");
+  if (root.contains("extensionsRequired") && !root["extensionsRequired"].is_array())
+    fail(source, "extensionsRequired must be an array");
   if (root.contains("extensionsRequired"))
     for (const auto& name : root["extensionsRequired"])
       if (!name.is_string() || name.get<std::string>() != kExtension)
