@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 #include <string>
 
 #include "drape/dynamics/model.hpp"
@@ -20,7 +21,7 @@ void DynamicsModel::validate() const {
   if (latent_dim < 1 || latent_dim > 65536) throw Error("latent size " + std::to_string(latent_dim) + " is out of range");
   if (pose_dim != 96) throw Error("pose feature size is " + std::to_string(pose_dim) + ", Drape's features have 96");
   if (!(frame_rate > 0) || !std::isfinite(frame_rate) || frame_rate > 10000)
-    throw Error("frame rate " + std::to_string(frame_rate) + " is out of range");
+    throw Error("frame rate " + (std::ostringstream() << frame_rate).str() + " is out of range (0, 10000]");
   if (feature_mean.size() != pose_dim || feature_std.size() != pose_dim)
     throw Error("pose feature statistics must have " + std::to_string(pose_dim) + " entries");
   check_finite(feature_mean.data(), feature_mean.size(), "pose feature mean");

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 #include <string>
 
 #include "drape/error.hpp"
@@ -75,7 +76,7 @@ Motion resample(const Motion& motion, double fps) {
   // A small tolerance keeps 120 -> 30 fps from losing the last frame to rounding.
   const long out_frames = long(std::floor(duration * fps + 1e-6)) + 1;
   if (out_frames > 50'000'000 / std::max(1, motion.joints()))
-    throw Error("resampling to " + std::to_string(fps) + " fps gives too many frames");
+    throw Error("resampling to " + (std::ostringstream() << fps).str() + " fps gives too many frames");
   Motion out;
   out.skeleton = motion.skeleton;
   out.frame_time = 1.0 / fps;
