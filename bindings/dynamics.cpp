@@ -14,7 +14,7 @@ namespace py = pybind11;
 namespace drape {
 namespace {
 
-DynamicsModel from_tensors(const std::map<std::string, FloatArray>& t, double frame_rate, float feature_clip) {
+DynamicsEngine from_tensors(const std::map<std::string, FloatArray>& t, double frame_rate, float feature_clip) {
   const auto get = [&](const std::string& name) -> const FloatArray& {
     const auto it = t.find(name);
     if (it == t.end()) throw Error("dynamics tensors: '" + name + "' is missing");
@@ -41,8 +41,7 @@ DynamicsModel from_tensors(const std::map<std::string, FloatArray>& t, double fr
       m.nets[n].layers.push_back(std::move(d));
     }
   }
-  m.validate();
-  return m;
+  return DynamicsEngine(std::move(m));
 }
 
 py::dict tensors(const DynamicsModel& m) {
@@ -88,7 +87,7 @@ py::array_t<float> features_of_rotations(const DoubleArray& rotations, const Int
   return from_matrix(f, {f.rows(), f.cols()});
 }
 
-py::tuple run_rollout(const DynamicsModel& model, const FloatArray& features, const FloatArray& z0, double pose,
+py::tuple run_rollout(const DynamicsEngine& engine, const FloatArray& features, const FloatArray& z0, double pose,
                       double damping, double spring, int threads) {
   if (features.ndim() != 2 && features.ndim() != 3)
     throw Error("features must be (frames, 96) or (batch, frames, 96)");
@@ -101,9 +100,9 @@ py::tuple run_rollout(const DynamicsModel& model, const FloatArray& features, co
   RolloutResult r;
   {
     py::gil_scoped_release release;
-    r = rollout(model, f, feature_batch, frames, z, Gains{pose, damping, spring}, threads);
+    r = engine.rollout(f, feature_batch, frames, z, Gains{pose, damping, spring}, threads);
   }
-  const std::vector<py::ssize_t> shape{r.batch, r.frames, model.latent_dim};
+  const std::vector<py::ssize_t> shape{r.batch, r.frames, engine.model().latent_dim};
   return py::make_tuple(from_matrix(r.z, shape), from_matrix(r.v, shape));
 }
 
@@ -116,28 +115,31 @@ void bind_dynamics(py::module_& m) {
         py::arg("frame_time"), py::arg("reference") = py::none(), py::arg("up") = std::array<double, 3>{0, 1, 0},
         "(frames, 96) float32 pose features from (frames, joints, 4) local rotations (w, x, y, z).");
 
-  py::class_<DynamicsModel>(m, "DynamicsModel", "Force networks, statistics and reference latent of a dynamics model.")
+  // Python's DynamicsModel is the engine: a validated model whose weights are packed once.
+  py::class_<DynamicsEngine>(m, "DynamicsModel", "Force networks, statistics and reference latent of a dynamics model.")
       .def_static("from_tensors", &from_tensors, py::arg("tensors"), py::arg("frame_rate"), py::arg("feature_clip") = 5.0f)
-      .def("tensors", &tensors)
-      .def_property_readonly("latent_dim", [](const DynamicsModel& d) { return d.latent_dim; })
-      .def_property_readonly("pose_dim", [](const DynamicsModel& d) { return d.pose_dim; })
-      .def_property_readonly("frame_rate", [](const DynamicsModel& d) { return d.frame_rate; })
-      .def_property_readonly("feature_clip", [](const DynamicsModel& d) { return d.feature_clip; })
-      .def_property_readonly("bank_size", [](const DynamicsModel& d) { return int(d.latent_bank.rows()); })
-      .def_property(
-          "joint_groups", [](const DynamicsModel& d) { return d.joint_groups; },
-          [](DynamicsModel& d, std::map<std::string, std::vector<std::string>> groups) {
-            DynamicsModel changed = d;
-            changed.joint_groups = std::move(groups);
-            changed.validate();
-            d = std::move(changed);
-          },
-          "group -> joint names of the skeleton the model was trained on ({} when unknown)")
-      .def_property_readonly("layer_sizes", [](const DynamicsModel& d) {
+      .def("tensors", [](const DynamicsEngine& e) { return tensors(e.model()); })
+      .def_property_readonly("latent_dim", [](const DynamicsEngine& e) { return e.model().latent_dim; })
+      .def_property_readonly("pose_dim", [](const DynamicsEngine& e) { return e.model().pose_dim; })
+      .def_property_readonly("frame_rate", [](const DynamicsEngine& e) { return e.model().frame_rate; })
+      .def_property_readonly("feature_clip", [](const DynamicsEngine& e) { return e.model().feature_clip; })
+      .def_property_readonly("bank_size", [](const DynamicsEngine& e) { return int(e.model().latent_bank.rows()); })
+      .def_property_readonly("z_ref", [](const DynamicsEngine& e) {
+        return from_matrix(MatrixRM(e.model().z_ref.transpose()), {e.model().latent_dim});
+      })
+      .def_property_readonly("latent_bank", [](const DynamicsEngine& e) {
+        const MatrixRM& bank = e.model().latent_bank;
+        return from_matrix(bank, {bank.rows(), e.model().latent_dim});
+      })
+      .def_property("joint_groups", [](const DynamicsEngine& e) { return e.model().joint_groups; },
+                    &DynamicsEngine::set_joint_groups,
+                    "group -> joint names of the skeleton the model was trained on ({} when unknown)")
+      .def_property_readonly("layer_sizes", [](const DynamicsEngine& e) {
         py::dict out;
         for (int n = 0; n < 4; ++n) {
-          std::vector<long> sizes{long(d.nets[n].layers[0].weight.cols())};
-          for (const auto& l : d.nets[n].layers) sizes.push_back(long(l.weight.rows()));
+          const ForceNet& net = e.model().nets[n];
+          std::vector<long> sizes{long(net.layers[0].weight.cols())};
+          for (const auto& l : net.layers) sizes.push_back(long(l.weight.rows()));
           out[kForceNetNames[n]] = sizes;
         }
         return out;

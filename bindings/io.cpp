@@ -2,6 +2,7 @@
 #include <pybind11/stl.h>
 
 #include "bindings.hpp"
+#include "drape/dynamics/rollout.hpp"
 #include "drape/io/avatar_file.hpp"
 
 namespace py = pybind11;
@@ -23,9 +24,12 @@ void bind_io(py::module_& m) {
       .def_readwrite("provenance", &Avatar::provenance)
       // A copy: a reference into the optional would dangle once the field is reassigned.
       .def_property(
-          "dynamics", [](const Avatar& a) { return a.dynamics; },
-          [](Avatar& a, std::optional<DynamicsModel> d) { a.dynamics = std::move(d); },
-          "A copy of the dynamics model (None when absent): change it, then assign it back.");
+          "dynamics",
+          [](const Avatar& a) { return a.dynamics ? std::optional<DynamicsEngine>(*a.dynamics) : std::nullopt; },
+          [](Avatar& a, std::optional<DynamicsEngine> e) {
+            a.dynamics = e ? std::optional<DynamicsModel>(e->model()) : std::nullopt;
+          },
+          "A copy of the dynamics model, packed for rollouts (None when absent): change it, then assign it back.");
   m.def("read_avatar", &read_avatar, py::arg("path"), py::call_guard<py::gil_scoped_release>());
   m.def("write_avatar", &write_avatar, py::arg("path"), py::arg("avatar"), py::call_guard<py::gil_scoped_release>());
 }

@@ -44,7 +44,7 @@ class Dynamics:
 
     @property
     def z_ref(self) -> np.ndarray:
-        return self._model.tensors()["z_ref"]
+        return self._model.z_ref
 
     @property
     def core(self) -> _core.DynamicsModel:
@@ -70,7 +70,7 @@ class Dynamics:
             row = int(match.group(2))
             if row >= self.bank_size:
                 raise _core.DrapeError(f"latent bank row {row} does not exist (the bank has {self.bank_size} rows)")
-            return self._model.tensors()["latent_bank"][row][None].copy()
+            return self._model.latent_bank[row][None].copy()
         rng = np.random.default_rng(int(match.group(3)))
         return rng.standard_normal((1, self.latent_dim)).astype(np.float32)
 

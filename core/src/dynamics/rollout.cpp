@@ -50,22 +50,6 @@ class SpinBarrier {
   std::atomic<bool> aborted_{false};
 };
 
-// One force network packed for the kernel; its first layer is split into the pose columns
-// (applied to a chunk of frames at once) and the state columns (applied every step).
-struct PackedNet {
-  PackedDense pose_in, state_in;
-  std::vector<PackedDense> hidden;  // layers 1..n-1
-  bool positive = false;
-
-  explicit PackedNet(const ForceNet& net, int pose_dim) : positive(net.positive) {
-    const Dense& first = net.layers[0];
-    pose_in = PackedDense(first.weight, 0, pose_dim, first.bias);
-    state_in = PackedDense(first.weight, pose_dim, first.weight.cols() - pose_dim, Eigen::VectorXf());
-    for (std::size_t l = 1; l < net.layers.size(); ++l)
-      hidden.emplace_back(net.layers[l].weight, 0, net.layers[l].weight.cols(), net.layers[l].bias);
-  }
-};
-
 using Buffer = std::vector<float>;
 
 // torch's softplus (log1p(exp(x)), x itself above 20), vectorized: Eigen's log1p is scalar. As
@@ -111,17 +95,41 @@ void check_inputs(const DynamicsModel& model, const MatrixRM& features, int feat
 
 }  // namespace
 
+PackedNet::PackedNet(const ForceNet& net, int pose_dim) : positive(net.positive) {
+  const Dense& first = net.layers[0];
+  pose_in = PackedDense(first.weight, 0, pose_dim, first.bias);
+  state_in = PackedDense(first.weight, pose_dim, first.weight.cols() - pose_dim, Eigen::VectorXf());
+  for (std::size_t l = 1; l < net.layers.size(); ++l)
+    hidden.emplace_back(net.layers[l].weight, 0, net.layers[l].weight.cols(), net.layers[l].bias);
+}
+
+DynamicsEngine::DynamicsEngine(DynamicsModel model) : model_(std::move(model)) {
+  model_.validate();
+  for (int n = 0; n < 4; ++n) nets_.emplace_back(model_.nets[n], model_.pose_dim);
+}
+
+void DynamicsEngine::set_joint_groups(std::map<std::string, std::vector<std::string>> groups) {
+  DynamicsModel changed = model_;
+  changed.joint_groups = std::move(groups);
+  changed.validate();
+  model_.joint_groups = std::move(changed.joint_groups);
+}
+
 RolloutResult rollout(const DynamicsModel& model, const MatrixRM& features, int feature_batch, int frames,
-                      const MatrixRM& z0_in, const Gains& gains, int threads) {
-  model.validate();
+                      const MatrixRM& z0, const Gains& gains, int threads) {
+  return DynamicsEngine(model).rollout(features, feature_batch, frames, z0, gains, threads);
+}
+
+RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batch, int frames, const MatrixRM& z0_in,
+                                      const Gains& gains, int threads) const {
+  const DynamicsModel& model = model_;
+  const std::vector<PackedNet>& nets = nets_;
   check_inputs(model, features, feature_batch, frames, z0_in, gains);
   // One initial state for many sequences starts every sequence from it.
   const MatrixRM z0 = z0_in.rows() == 1 && feature_batch > 1 ? MatrixRM(z0_in.replicate(feature_batch, 1)) : z0_in;
   const int K = int(z0.rows()), D = model.latent_dim, P = model.pose_dim;
   const int S = 2 * D + 1;
 
-  std::vector<PackedNet> nets;
-  for (int n = 0; n < 4; ++n) nets.emplace_back(model.nets[n], P);
   const Eigen::ArrayXf inv_std = model.feature_std.cwiseInverse().array();
   const Eigen::ArrayXf mean = model.feature_mean.array();
 

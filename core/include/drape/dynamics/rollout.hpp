@@ -7,6 +7,7 @@
 // state (z_0, v_0 = 0); frame t >= 1 is the state after the step that reads f_pose[t].
 #include <Eigen/Core>
 
+#include "drape/dynamics/dense_kernel.hpp"
 #include "drape/dynamics/model.hpp"
 
 namespace drape {
@@ -23,10 +24,36 @@ struct RolloutResult {
   MatrixRM v;
 };
 
-// features: (feature_batch * frames) x pose_dim raw f_pose. z0: rows x latent_dim. Either one
-// sequence for every initial state (feature_batch 1), one initial state for every sequence
-// (rows 1), or one of each per batch row. Deterministic for the same inputs and any thread
-// count. Throws NonFiniteError with the frame and batch row of the first NaN or inf.
+// One force network packed for the kernel; its first layer is split into the pose columns
+// (applied to a chunk of frames at once) and the state columns (applied every step).
+struct PackedNet {
+  PackedDense pose_in, state_in;
+  std::vector<PackedDense> hidden;  // layers 1..n-1
+  bool positive = false;
+  PackedNet(const ForceNet& net, int pose_dim);
+};
+
+// A validated model with its weights packed once, for any number of rollouts.
+class DynamicsEngine {
+ public:
+  explicit DynamicsEngine(DynamicsModel model);
+  const DynamicsModel& model() const { return model_; }
+  // Joint groups are metadata; changing them keeps the packed weights.
+  void set_joint_groups(std::map<std::string, std::vector<std::string>> groups);
+
+  // features: (feature_batch * frames) x pose_dim raw f_pose. z0: rows x latent_dim. Either one
+  // sequence for every initial state (feature_batch 1), one initial state for every sequence
+  // (rows 1), or one of each per batch row. Deterministic for the same inputs and any thread
+  // count. Throws NonFiniteError with the frame and batch row of the first NaN or inf.
+  RolloutResult rollout(const MatrixRM& features, int feature_batch, int frames, const MatrixRM& z0,
+                        const Gains& gains, int threads = 2) const;
+
+ private:
+  DynamicsModel model_;
+  std::vector<PackedNet> nets_;
+};
+
+// A one-off rollout (packs the model first).
 RolloutResult rollout(const DynamicsModel& model, const MatrixRM& features, int feature_batch, int frames,
                       const MatrixRM& z0, const Gains& gains, int threads = 2);
 
