@@ -132,6 +132,20 @@ TEST(Rollout, BatchesAndThreadsGiveTheSameNumbers) {
   }
 }
 
+TEST(Rollout, AnEngineGivesTheSameNumbersEveryTime) {
+  const DynamicsModel m = small_model(12, false);
+  const DynamicsEngine engine(m);
+  const MatrixRM f = random_features(80), z0 = random_matrix(3, 12, 1.0f);
+  const RolloutResult once = rollout(m, f, 1, 80, z0, Gains{0.5, 2.0, 1.0});
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(engine.rollout(f, 1, 80, z0, Gains{0.5, 2.0, 1.0}).z, once.z);
+  DynamicsModel broken = m;
+  broken.z_ref[0] = std::nanf("");
+  EXPECT_THROW(DynamicsEngine{broken}, Error);
+  DynamicsEngine groups(m);
+  EXPECT_THROW(groups.set_joint_groups({{"head", {"a"}}}), Error);
+  EXPECT_TRUE(groups.model().joint_groups.empty());
+}
+
 TEST(Rollout, ReportsTheFrameWhereTheStateBlewUp) {
   // Damping far beyond the stable range: v grows by a factor ~5e13 a frame, so float32
   // overflows at frame 3 (1e13, 5e26, then 3e40).
