@@ -6,6 +6,7 @@ add_library(drape_core STATIC
   src/dynamics/pose_features.cpp
   src/dynamics/force_net.cpp
   src/dynamics/dense_kernel.cpp
+  src/dynamics/dense_amx.cpp
   src/dynamics/rollout.cpp
   src/io/avatar_file.cpp
   src/io/glb.cpp

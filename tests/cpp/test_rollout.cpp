@@ -187,6 +187,22 @@ TEST(Rollout, RejectsBadInputs) {
   EXPECT_THROW(rollout(broken, random_features(3), 1, 3, z0, Gains{}), Error);
 }
 
+TEST(DenseKernel, LargeBatchesStayWithinFloatPrecision) {
+  // 8 rows or more may run on AMX tiles (bf16 high/low split): check against double precision.
+  for (int rows : {8, 16, 19}) {
+    const MatrixRM w = random_matrix(128, 257, 1.0f);
+    const PackedDense layer(w, 0, 257, Eigen::VectorXf::Zero(128));
+    const MatrixRM x = random_matrix(rows, 257, 1.0f);
+    std::vector<float> y(std::size_t(rows) * layer.padded_out());
+    layer.apply(x.data(), 257, rows, y.data(), layer.padded_out());
+    const Eigen::MatrixXd exact = x.cast<double>() * w.cast<double>().transpose();
+    const Eigen::MatrixXd scale = x.cast<double>().cwiseAbs() * w.cast<double>().cwiseAbs().transpose();
+    for (int r = 0; r < rows; ++r)
+      for (int o = 0; o < 128; ++o)
+        ASSERT_NEAR(y[std::size_t(r) * layer.padded_out() + o], exact(r, o), 2e-5 * scale(r, o)) << rows << " " << r << " " << o;
+  }
+}
+
 TEST(DenseKernel, MatchesEigenForAnyShape) {
   for (int in : {1, 7, 96, 257})
     for (int out : {1, 15, 16, 17, 70, 128})

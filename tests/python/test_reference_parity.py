@@ -48,9 +48,10 @@ def test_core_matches_pytorch_on_each_cmu_clip(example, reference, clip):
     assert np.abs(core.z[-1] - core.z[0]).max() > 1e-2  # the clip actually drove the latent
 
 
-def test_batched_core_matches_pytorch(example, reference):
-    features = example.dynamics.features(drape.read_bvh(MOCAP[0]))[:120]
-    z0 = np.random.default_rng(0).standard_normal((5, 128)).astype(np.float32)
+@pytest.mark.parametrize("batch", [5, 16])  # 16 rows may run on AMX tiles
+def test_batched_core_matches_pytorch(example, reference, batch):
+    features = looped_features(example, MOCAP[0], STEPS + 1)
+    z0 = np.random.default_rng(0).standard_normal((batch, 128)).astype(np.float32)
     core = example.dynamics.rollout(features=features, init=z0)
     with torch.inference_mode():
         z, _ = reference(torch.from_numpy(features)[None], torch.from_numpy(z0))

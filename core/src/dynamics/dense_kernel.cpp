@@ -1,5 +1,7 @@
 #include "drape/dynamics/dense_kernel.hpp"
 
+#include "dense_amx.hpp"
+
 #include <algorithm>
 #include <array>
 #include <cstring>
@@ -84,11 +86,16 @@ PackedDense::PackedDense(const MatrixRM& weight, Eigen::Index col0, Eigen::Index
   }
   bias_.assign(padded_, 0.0f);
   for (int o = 0; o < bias.size(); ++o) bias_[o] = bias[o];
+  if (amx::available()) amx_ = std::make_shared<const amx::PackedWeights>(amx::pack(weight, col0, cols));
 }
 
 void PackedDense::apply(const float* x, int ldx, int rows, float* y, int ldy, bool accumulate) const {
   if (!accumulate)
     for (int r = 0; r < rows; ++r) std::memcpy(y + std::size_t(r) * ldy, bias_.data(), sizeof(float) * padded_);
+  if (amx_ && rows >= amx::kMinRows) {
+    amx::apply(*amx_, x, ldx, rows, in_, y, ldy);
+    return;
+  }
   const int panels = padded_ / 16;
   // Column blocks outside, rows inside: one block of weights (in x 64) serves every row while
   // it is in cache.

@@ -3,11 +3,16 @@
 // of 16 output columns, each (in x 16) and contiguous, so a tile of up to 4 batch rows x 64
 // columns streams its weights linearly and keeps 16 accumulators in registers (AVX-512 when
 // built for it; the same code on plain 16-float arrays otherwise).
+#include <memory>
 #include <vector>
 
 #include "drape/dynamics/model.hpp"
 
 namespace drape {
+
+namespace amx {
+struct PackedWeights;
+}
 
 class PackedDense {
  public:
@@ -28,6 +33,8 @@ class PackedDense {
   int in_ = 0, out_ = 0, padded_ = 0;
   std::vector<float> panels_;  // blocks of in x 64 columns, row by row
   std::vector<float> bias_;    // padded
+  // The same weights for AMX tiles, when this machine has them; batches of 8 rows or more use them.
+  std::shared_ptr<const amx::PackedWeights> amx_;
 };
 
 }  // namespace drape
