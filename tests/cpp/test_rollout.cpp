@@ -132,6 +132,20 @@ TEST(Rollout, BatchesAndThreadsGiveTheSameNumbers) {
   }
 }
 
+TEST(Rollout, ASequenceIgnoresTheOthersInItsBatch) {
+  // 68 frames: the last chunk of the first layer's pose part has 3 frames, fewer than the 8 rows
+  // at which the AMX kernel takes over, while the whole batch's would have 18.
+  const DynamicsModel m = small_model(16, false);
+  const int T = 68, K = 6;
+  MatrixRM many(Eigen::Index(K) * T, 96);
+  for (int k = 0; k < K; ++k) many.middleRows(Eigen::Index(k) * T, T) = random_features(T);
+  const MatrixRM z0 = random_matrix(K, 16, 1.0f);
+  const RolloutResult all = rollout(m, many, K, T, z0, Gains{});
+  for (int k = 0; k < K; ++k)
+    EXPECT_EQ(rollout(m, many.middleRows(Eigen::Index(k) * T, T), 1, T, z0.row(k), Gains{}).z,
+              all.z.middleRows(Eigen::Index(k) * T, T)) << k;
+}
+
 TEST(Rollout, AnEngineGivesTheSameNumbersEveryTime) {
   const DynamicsModel m = small_model(12, false);
   const DynamicsEngine engine(m);

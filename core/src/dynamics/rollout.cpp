@@ -183,8 +183,12 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
                     .min(model.feature_clip);
         for (int n : mine) {
           const PackedDense& layer = nets[n].pose_in;
-          pose_part[n].resize(std::size_t(feature_batch) * len * layer.padded_out());
-          layer.apply(standardized.data(), P, feature_batch * len, pose_part[n].data(), layer.padded_out());
+          const int width = layer.padded_out();
+          pose_part[n].resize(std::size_t(feature_batch) * len * width);
+          // Sequence by sequence, so a sequence's numbers do not depend on the others in the batch.
+          for (int b = 0; b < feature_batch; ++b)
+            layer.apply(standardized.data() + std::size_t(b) * len * P, P, len,
+                        pose_part[n].data() + std::size_t(b) * len * width, width);
         }
       }
       auto& out = outputs[t & 1];
