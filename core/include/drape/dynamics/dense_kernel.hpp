@@ -16,7 +16,6 @@ struct PackedWeights;
 
 class PackedDense {
  public:
-  static constexpr int kLanes = 16;
   PackedDense() = default;
   // Packs columns [col0, col0 + cols) of `weight` (out x in); bias may be empty (zero).
   PackedDense(const MatrixRM& weight, Eigen::Index col0, Eigen::Index cols, const Eigen::VectorXf& bias);
