@@ -113,13 +113,19 @@ class AvatarModel:
 
     def __init__(self, path: str, core_avatar: _core.Avatar):
         self.path = path
-        self._avatar = core_avatar
         self.provenance = core_avatar.provenance
-        self.dynamics = Dynamics(core_avatar.dynamics, self.trained) if core_avatar.dynamics is not None else None
+        core_dynamics = core_avatar.dynamics  # each read validates and packs a copy: read once
+        self.dynamics = Dynamics(core_dynamics, self.trained) if core_dynamics is not None else None
 
     @property
     def trained(self) -> bool:
         return self.provenance.trained
+
+    def require_dynamics(self) -> Dynamics:
+        """The dynamics model, or a DrapeError when the file holds none."""
+        if self.dynamics is None:
+            raise _core.DrapeError(f"{self.path}: the file holds no dynamics model")
+        return self.dynamics
 
     def describe(self) -> str:
         """A human-readable summary, as `drape info` prints it."""

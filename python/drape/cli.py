@@ -59,9 +59,7 @@ def _rollout(args) -> int:
     from .motion import read_bvh
 
     model = load(args.model)
-    if model.dynamics is None:
-        raise _core.DrapeError(f"{args.model}: the file holds no dynamics model")
-    result = model.dynamics.rollout(read_bvh(args.motion), groups=args.groups, init=args.init,
+    result = model.require_dynamics().rollout(read_bvh(args.motion), groups=args.groups, init=args.init,
                                     stiffness=args.stiffness, damping=args.damping,
                                     pose_response=args.pose_response, threads=args.threads)
     out = args.out

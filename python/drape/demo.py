@@ -23,8 +23,7 @@ def run_demo(out_dir: str, model_path: str | None = None, stiffness: float = 1.0
         if not DEFAULT_MODEL.exists():
             make_example_model(DEFAULT_MODEL)
     model = load(model_path)
-    if model.dynamics is None:
-        raise ValueError(f"{model_path}: the file holds no dynamics model")
+    model.require_dynamics()
 
     # The motion goes through a BVH file so the demo exercises the same path as user clips.
     motion_path = out / "walk_turn_stop.bvh"

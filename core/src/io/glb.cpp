@@ -111,9 +111,12 @@ bool keep_image(tinygltf::Image*, const int, std::string*, std::string*, int, in
 
 }  // namespace
 
-std::string checksum(const unsigned char* data, std::size_t n) {
+std::string checksum(const unsigned char* data, std::size_t n, std::size_t zero_at, std::size_t zero_len) {
   std::uint64_t h = 0xcbf29ce484222325ull;
-  for (std::size_t i = 0; i < n; ++i) h = (h ^ data[i]) * 0x100000001b3ull;
+  for (std::size_t i = 0; i < n; ++i) {
+    const unsigned char byte = i >= zero_at && i - zero_at < zero_len ? '0' : data[i];
+    h = (h ^ byte) * 0x100000001b3ull;
+  }
   char hex[17];
   std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
   return std::string("fnv1a64:") + hex;
@@ -153,11 +156,11 @@ nlohmann::json parse(const std::vector<unsigned char>& bytes, const std::string&
   if (!ext.contains("checksum") || !ext["checksum"].is_string()) fail(source, "DRAPE_avatar has no checksum");
   const std::string stored = ext["checksum"].get<std::string>();
   if (stored.size() != kChecksumPlaceholder.size()) fail(source, "DRAPE_avatar checksum is malformed");
-  std::vector<unsigned char> blanked = bytes;
-  const std::size_t at = find_checksum(blanked, stored);
+  const std::size_t at = find_checksum(bytes, stored);
   if (at == std::string::npos) fail(source, "DRAPE_avatar checksum is malformed");
-  std::copy(kChecksumPlaceholder.begin(), kChecksumPlaceholder.end(), blanked.begin() + long(at));
-  if (stored != checksum(blanked.data(), blanked.size())) fail(source, "checksum mismatch: the file is corrupted");
+  // The 16 hex digits after "fnv1a64:" count as the placeholder's zeros.
+  const std::size_t digits = at + kChecksumPlaceholder.find(':') + 1;
+  if (stored != checksum(bytes.data(), bytes.size(), digits, 16)) fail(source, "checksum mismatch: the file is corrupted");
   return ext;
 }
 

@@ -42,6 +42,7 @@ class Writer {
   std::vector<View> views_;
 };
 
-std::string checksum(const unsigned char* data, std::size_t n);  // "fnv1a64:<16 hex digits>"
+// "fnv1a64:<16 hex digits>" of the bytes, reading [zero_at, zero_at + zero_len) as '0'.
+std::string checksum(const unsigned char* data, std::size_t n, std::size_t zero_at = 0, std::size_t zero_len = 0);
 
 }  // namespace drape::glb

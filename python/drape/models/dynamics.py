@@ -164,7 +164,5 @@ def export(model: LatentDynamics, path: os.PathLike | str, *, trained: bool, tra
 
 def load(path: os.PathLike | str) -> LatentDynamics:
     """The dynamics of an avatar file as a PyTorch module."""
-    avatar = _core.read_avatar(os.fspath(path))
-    if avatar.dynamics is None:
-        raise _core.DrapeError(f"{os.fspath(path)}: the file holds no dynamics model")
-    return LatentDynamics.from_core(avatar.dynamics)
+    from ..avatar import load as load_avatar
+    return LatentDynamics.from_core(load_avatar(path).require_dynamics().core)
