@@ -65,6 +65,7 @@ def bench_dynamics(frames: int = 2000, quick: bool = False) -> dict:
         "frames": frames, "threads": THREADS, "cpu": platform.processor() or platform.machine(),
         "torch": torch.__version__, "core_march": _core.BUILD_ARCH, "cpp": {}, "pytorch": {}, "ratio": {},
     }
+    variants = _torch_variants(model, quick)  # scripted and compiled once; compile specializes per batch
     for batch in (1, 16):
         z0 = np.zeros((batch, 128), np.float32)
         seconds = _best_time(lambda: _core.rollout(core, features, z0, threads=THREADS), repeats)
@@ -72,7 +73,7 @@ def bench_dynamics(frames: int = 2000, quick: bool = False) -> dict:
 
         tf, tz = torch.from_numpy(features), torch.from_numpy(z0)
         best_name, best_rate = None, 0.0
-        for name, fn in _torch_variants(model, quick).items():
+        for name, fn in variants.items():
             key = f"{name}_batch_{batch}"
             if isinstance(fn, Exception):
                 out["pytorch"][key] = {"error": f"{type(fn).__name__}: {fn}"[:300]}
