@@ -65,7 +65,7 @@ demo: build
 	$(VPY) -m drape demo --model $(TRAINED) --out $(BUILD)/demo
 
 $(TRAINED): $(EXAMPLE) python/drape/example_model.py python/drape/latents.py python/drape/training/dynamics.py \
-            python/drape/studio/scene.py python/drape/studio/garment.py python/drape/studio/capture.py
+            python/drape/models/dynamics.py python/drape/procedural.py python/drape/studio/scene.py python/drape/studio/garment.py python/drape/studio/capture.py
 	rm -rf $(BUILD)/example-captures  # captures of an older studio must not be reused
 	$(VPY) -m drape example-model --trained --out $@ --work $(BUILD)/example-captures
 

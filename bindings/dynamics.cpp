@@ -1,6 +1,7 @@
 // Dynamics: pose features, the force networks' weights, batched rollouts.
 #include <pybind11/stl.h>
 
+#include <limits>
 #include <map>
 #include <optional>
 
@@ -14,7 +15,8 @@ namespace py = pybind11;
 namespace drape {
 namespace {
 
-DynamicsEngine from_tensors(const std::map<std::string, FloatArray>& t, double frame_rate, float feature_clip) {
+DynamicsEngine from_tensors(const std::map<std::string, FloatArray>& t, double frame_rate, float feature_clip,
+                            const std::string& integrator, float state_clip) {
   const auto get = [&](const std::string& name) -> const FloatArray& {
     const auto it = t.find(name);
     if (it == t.end()) throw Error("dynamics tensors: '" + name + "' is missing");
@@ -23,6 +25,8 @@ DynamicsEngine from_tensors(const std::map<std::string, FloatArray>& t, double f
   DynamicsModel m;
   m.frame_rate = frame_rate;
   m.feature_clip = feature_clip;
+  m.integrator = integrator_from_name(integrator);
+  m.state_clip = state_clip;
   const FloatArray& z_ref = get("z_ref");
   if (z_ref.ndim() != 1) throw Error("z_ref must be 1-D");
   m.latent_dim = int(z_ref.shape(0));
@@ -118,12 +122,15 @@ void bind_dynamics(py::module_& m) {
 
   // Python's DynamicsModel is the engine: a validated model whose weights are packed once.
   py::class_<DynamicsEngine>(m, "DynamicsModel", "Force networks, statistics and reference latent of a dynamics model.")
-      .def_static("from_tensors", &from_tensors, py::arg("tensors"), py::arg("frame_rate"), py::arg("feature_clip") = 5.0f)
+      .def_static("from_tensors", &from_tensors, py::arg("tensors"), py::arg("frame_rate"), py::arg("feature_clip") = 5.0f,
+                  py::arg("integrator") = kIntegratorNames[0], py::arg("state_clip") = std::numeric_limits<float>::infinity())
       .def("tensors", [](const DynamicsEngine& e) { return tensors(e.model()); })
       .def_property_readonly("latent_dim", [](const DynamicsEngine& e) { return e.model().latent_dim; })
       .def_property_readonly("pose_dim", [](const DynamicsEngine& e) { return e.model().pose_dim; })
       .def_property_readonly("frame_rate", [](const DynamicsEngine& e) { return e.model().frame_rate; })
       .def_property_readonly("feature_clip", [](const DynamicsEngine& e) { return e.model().feature_clip; })
+      .def_property_readonly("integrator", [](const DynamicsEngine& e) { return kIntegratorNames[int(e.model().integrator)]; })
+      .def_property_readonly("state_clip", [](const DynamicsEngine& e) { return e.model().state_clip; })
       .def_property_readonly("bank_size", [](const DynamicsEngine& e) { return int(e.model().latent_bank.rows()); })
       .def_property_readonly("z_ref", [](const DynamicsEngine& e) {
         return from_matrix(MatrixRM(e.model().z_ref.transpose()), {e.model().latent_dim});

@@ -69,6 +69,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, default=5e-5, help="Adam's learning rate (default: the paper's 5e-5)")
     p.add_argument("--latent-dim", type=int, default=128)
     p.add_argument("--train-fraction", type=float, default=0.7, help="each capture's first part that trains")
+    p.add_argument("--integrator", default="implicit_spring_damper",
+                   choices=["implicit_spring_damper", "semi_implicit_euler"],
+                   help="the update (default: stable at any gains; semi_implicit_euler: the paper's)")
     p.add_argument("--seed", type=int, default=0)
 
     p = sub.add_parser("evaluate-dynamics", help="evaluate a trained model on captures (markdown report)")
@@ -78,6 +81,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--clips", nargs="*", default=[], help="BVH clips for cross-driving")
     p.add_argument("--frames", type=int, default=20000, help="length of the stability rollouts")
     p.add_argument("--train-fraction", type=float, default=0.7, help="the split the model was trained with")
+    p.add_argument("--ablation-iterations", type=int, default=300,
+                   help="training iterations of the ablations, as many as the model had (0: no ablations)")
 
     p = sub.add_parser("example-model", help="write the example avatar file (untrained, or --trained)")
     p.add_argument("--out", required=True)
@@ -119,8 +124,8 @@ def _train_dynamics(args) -> int:
     print(f"{len(data.sequences)} captures, latent space of {data.space.projection.shape[0]} dimensions from "
           f"{sum(s.split for s in data.sequences)} training frames")
     curriculum = training.Curriculum(iterations=args.iterations, batch=args.batch, lr=args.lr, seed=args.seed)
-    model, _ = training.train(data, curriculum)
-    held_out = ev.held_out(ev.for_trained(model), data)
+    model, _ = training.train(data, curriculum, model=training.init_model(data, args.integrator))
+    held_out = ev.held_out([ev.Method(ev.FULL, ev.for_trained(model), True)], data)
     print("\n".join(ev.held_out_lines(held_out)))
     typed = argv_for_provenance()
     command = "python3 -m drape " + " ".join(shlex.quote(a) for a in typed) if typed else ""
@@ -135,16 +140,24 @@ def _evaluate_dynamics(args) -> int:
     import shlex
 
     from .evaluation import dynamics as ev
+    from .evaluation.pictures import nearest_frames_strip
+    from .evaluation.report import markdown
 
-    results = ev.evaluate(args.model, args.captures, args.clips, frames=args.frames,
-                          train_fraction=args.train_fraction)
+    if args.ablation_iterations < 0 or args.frames < 3:
+        raise _core.DrapeError("--ablation-iterations must be 0 or more and --frames at least 3")
+    results, methods, data = ev.evaluate(args.model, args.captures, args.clips, frames=args.frames,
+                                         train_fraction=args.train_fraction,
+                                         ablation_iterations=args.ablation_iterations)
     command = "python3 -m drape " + " ".join(shlex.quote(a) for a in (argv_for_provenance() or []))
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    out_dir, stem = os.path.dirname(os.path.abspath(args.out)), os.path.splitext(os.path.basename(args.out))[0]
+    os.makedirs(os.path.join(out_dir, "images"), exist_ok=True)
+    strip = os.path.join("images", stem + "-nearest-frames.png")
+    nearest_frames_strip(methods, data, os.path.join(out_dir, strip))
     with open(args.out, "w") as f:
-        f.write(ev.report(results, command))
+        f.write(markdown(results, command, strip))
     with open(os.path.splitext(args.out)[0] + ".json", "w") as f:
         json.dump(results, f, indent=1)
-    print(f"wrote {args.out}")
+    print(f"wrote {args.out} and {os.path.join(out_dir, strip)}")
     return 0
 
 

@@ -118,17 +118,15 @@ def _plot(path: Path, result, distance: np.ndarray, trained: bool, model_name: s
     bottom.plot(t, distance, color="black", lw=1.5)
     bottom.set_ylabel("‖z − z_ref‖")
     bottom.set_xlabel("time (s)")
+    phases = procedural.PHASES["walk_turn_stop"]
     for ax in (top, bottom):
-        # Phases of Drape's default motion (procedural.walk_turn_stop).
-        ax.axvspan(1.0, 8.0, color="tab:blue", alpha=0.06)
-        ax.axvspan(3.5, 5.0, color="tab:orange", alpha=0.10)
-        ax.axvspan(8.0, t[-1], color="tab:green", alpha=0.06)
+        for i, (start, end, _) in enumerate(phases):
+            ax.axvspan(start, end, color=f"C{i}", alpha=0.08)
         ax.grid(alpha=0.3)
-    bottom.text(4.25, 0.97, "turn", transform=bottom.get_xaxis_transform(), ha="center", va="top", fontsize=8)
-    bottom.text(2.0, 0.97, "walk", transform=bottom.get_xaxis_transform(), ha="center", va="top", fontsize=8)
-    bottom.text(10.0, 0.97, "stopped (held pose)", transform=bottom.get_xaxis_transform(), ha="center", va="top",
-                fontsize=8)
-    title = f"Latent rollout of {model_name} over walk → turn → stop"
+    for start, end, label in phases:
+        bottom.text((start + end) / 2, 0.97, label, transform=bottom.get_xaxis_transform(), ha="center", va="top",
+                    fontsize=8)
+    title = f"Latent rollout of {model_name} over walk, turn, stop, turn back"
     if not trained:
         title += "\nUNTRAINED MODEL: random force networks, the motion is not learned"
     fig.suptitle(title, color="black" if trained else "firebrick")

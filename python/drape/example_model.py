@@ -72,14 +72,14 @@ def make_trained_example(path: os.PathLike | str, workdir: os.PathLike | str, ch
         folders.append(folder)
     data = training.load_training_data(folders)
     model, _ = training.train(data, training.Curriculum(iterations=iterations, batch=32), progress=progress)
-    held_out = evaluation.held_out(evaluation.for_trained(model), data)
+    held_out = evaluation.held_out([evaluation.Method(evaluation.FULL, evaluation.for_trained(model), True)], data)
     for line in evaluation.held_out_lines(held_out):
         progress(line)
     export(model, path, trained=True,
            trained_on=f"Drape's procedural character in a simulated skirt: {', '.join(TRAINING_MOTIONS)} "
                       f"(captures in {work}, frontal view, {chosen.resolution} px)",
            command=f"python3 -m drape example-model --trained --out {os.fspath(path)}",
-           note=f"held-out latent MSE: {evaluation.held_out_summary(held_out)}. Trained only on Drape's gentle procedural motions: driven by "
-                f"real mocap (far larger angular accelerations) its rollouts diverge; see docs/dynamics-evaluation.md",
+           note=f"held-out latent MSE: {evaluation.held_out_summary(held_out)}. Trained only on Drape's gentle "
+                f"procedural motions; see docs/dynamics-evaluation.md for real mocap",
            rig=data.rig, latents=data.space)
     return held_out

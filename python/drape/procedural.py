@@ -76,35 +76,54 @@ def _gait(t: np.ndarray, amp: np.ndarray, heading: np.ndarray, speed: np.ndarray
     return _core.Motion(JOINT_NAMES, PARENTS, OFFSETS, rotations, translations, 1.0 / fps)
 
 
-def walk_turn_stop(fps: float = 30.0, seconds: float = 12.0) -> _core.Motion:
-    """Stand, walk (turning 90 degrees left midway), slow to a stop, then hold still so the
-    latent has time to settle."""
+# Each default motion ends with a move unlike the ones before it, then a held pose: captures
+# train on their first 70 % and hold out the rest (training.dynamics), so the held-out part
+# tests new motion and then the settling. Every motion ends facing where it started (+Z), the
+# way the fixed frontal camera saw the first frame.
+
+def _pulse(t: np.ndarray, start: float, end: float) -> np.ndarray:
+    """A smooth bump over [start, end]: 0 outside, 1 at its middle."""
+    return np.clip(np.sin(np.pi * np.clip((t - start) / (end - start), 0, 1)), 0, None)
+
+
+# (start s, end s, label) of each motion's moves, for plots.
+PHASES = {
+    "walk_turn_stop": [(1.0, 8.0, "walk"), (3.5, 5.0, "turn left"), (9.4, 10.9, "turn back")],
+    "circle_walk": [(1.0, 8.5, "walk a lap"), (9.3, 10.8, "march")],
+    "spin_stop": [(1.0, 3.0, "spin left"), (7.9, 9.2, "spin right")],
+}
+
+
+def walk_turn_stop(fps: float = 30.0, seconds: float = 13.0) -> _core.Motion:
+    """Stand, walk (turning 90 degrees left midway), slow to a stop and hold; held out: turn
+    back 90 degrees to the right on the spot, and hold still while the skirt settles."""
     t = np.arange(int(round(seconds * fps)) + 1) / fps
-    # Walking amplitude: ramps up at 1 s, down from 7 s to 8 s, zero after.
-    amp = _smoothstep(t - 1.0) * (1.0 - _smoothstep(t - 7.0))
-    heading = 0.5 * np.pi * _smoothstep((t - 3.5) / 1.5)
-    return _gait(t, amp, heading, 1.25 * amp, fps)
+    # Walking amplitude: ramps up at 1 s, down from 7 s to 8 s, zero after; small steps while
+    # turning back at 9.4-10.9 s.
+    amp = _smoothstep(t - 1.0) * (1.0 - _smoothstep(t - 7.0)) + 0.35 * _pulse(t, 9.4, 10.9)
+    walking = _smoothstep(t - 1.0) * (1.0 - _smoothstep(t - 7.0))
+    heading = 0.5 * np.pi * (_smoothstep((t - 3.5) / 1.5) - _smoothstep((t - 9.4) / 1.5))
+    return _gait(t, amp, heading, 1.25 * walking, fps)
 
 
-def circle_walk(fps: float = 30.0, seconds: float = 12.0) -> _core.Motion:
+def circle_walk(fps: float = 30.0, seconds: float = 13.0) -> _core.Motion:
     """Stand, walk once around a circle of radius 1 m (so a fixed ring of cameras keeps the
-    character in view), stop, and hold."""
+    character in view) and stop; held out: march on the spot, then hold."""
     t = np.arange(int(round(seconds * fps)) + 1) / fps
-    amp = _smoothstep(t - 1.0) * (1.0 - _smoothstep(t - 8.5))
-    speed = 0.9 * amp
-    distance = np.cumsum(speed) / fps
-    heading = distance / 1.0  # one radian per metre walked, curving towards +X
+    walking = _smoothstep(t - 1.0) * (1.0 - _smoothstep(t - 7.5))
+    amp = walking + 0.7 * _pulse(t, 9.3, 10.8)
+    speed = walking * (2 * np.pi / (np.sum(walking) / fps))  # about 0.9 m/s, exactly one lap of 2 pi m
+    heading = np.cumsum(speed) / fps  # one radian per metre walked, curving towards +X
     # Start on the circle's rim, facing along it, so that its centre is the origin.
     return _gait(t, amp, heading, speed, fps, start=(-1.0, 0.0))
 
 
-def spin_stop(fps: float = 30.0, seconds: float = 8.0) -> _core.Motion:
-    """Stand, spin a full turn and a half on the spot in two seconds, stop sharply, and hold:
-    what makes a skirt swing out and settle."""
+def spin_stop(fps: float = 30.0, seconds: float = 11.0) -> _core.Motion:
+    """Stand, spin two full turns to the left in two seconds, stop sharply and hold (what makes
+    a skirt swing out and settle); held out: one quicker turn to the right, then hold."""
     t = np.arange(int(round(seconds * fps)) + 1) / fps
-    spin = _smoothstep((t - 1.0) / 2.0)
-    heading = 3 * np.pi * spin
-    amp = 0.35 * np.clip(np.sin(np.pi * np.clip((t - 1.0) / 2.0, 0, 1)), 0, None)  # small steps while turning
+    heading = 4 * np.pi * _smoothstep((t - 1.0) / 2.0) - 2 * np.pi * _smoothstep((t - 7.9) / 1.3)
+    amp = 0.35 * (_pulse(t, 1.0, 3.0) + _pulse(t, 7.9, 9.2))  # small steps while turning
     return _gait(t, amp, heading, np.zeros_like(t), fps)
 
 

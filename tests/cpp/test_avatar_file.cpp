@@ -136,6 +136,11 @@ TEST(AvatarFile, RejectsBadTensorsBehindAValidChecksum) {
        "'dynamics.z_ref' holds a non-finite value"},
       {[](auto& j, auto&) { j["extensionsRequired"] = {"KHR_draco_mesh_compression"}; }, "requires glTF extension"},
       {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["dynamics"]["hidden_activation"] = "relu"; }, "not supported"},
+      {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["dynamics"]["integrator"] = "rk4"; },
+       "integrator 'rk4' is not one Drape knows"},
+      {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["dynamics"]["integrator"] = 1; }, "integrator must be a string"},
+      {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["dynamics"]["state_clip"] = -1; }, "state clip must be positive"},
+      {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["dynamics"]["state_clip"] = "big"; }, "state_clip must be a number"},
       {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["dynamics"]["joint_groups"] = {{"head", nlohmann::json::array()}}; },
        "all 14 groups"},
       {[](auto& j, auto&) { j["extensionsRequired"] = {{"a", 1}}; }, "extensionsRequired must be an array"},
@@ -157,7 +162,9 @@ TEST(AvatarFile, RejectsBadTensorsBehindAValidChecksum) {
 }
 
 TEST(AvatarFile, RoundTripsEveryTensorAndTheProvenance) {
-  const Avatar a = avatar();
+  Avatar a = avatar();
+  a.dynamics->integrator = Integrator::kImplicitSpringDamper;
+  a.dynamics->state_clip = 6.5f;
   const auto path = std::filesystem::temp_directory_path() / "drape_roundtrip.glb";
   write_avatar(path.string(), a);
   const Avatar b = read_avatar(path.string());
@@ -165,6 +172,8 @@ TEST(AvatarFile, RoundTripsEveryTensorAndTheProvenance) {
   EXPECT_EQ(b.provenance.trained_on, "unit test");
   ASSERT_TRUE(b.dynamics);
   EXPECT_EQ(b.dynamics->frame_rate, 25);
+  EXPECT_EQ(b.dynamics->integrator, Integrator::kImplicitSpringDamper);
+  EXPECT_EQ(b.dynamics->state_clip, 6.5f);
   EXPECT_EQ(b.dynamics->z_ref, a.dynamics->z_ref);
   EXPECT_EQ(b.dynamics->latent_bank, a.dynamics->latent_bank);
   for (int k = 0; k < 4; ++k)

@@ -54,27 +54,62 @@ MatrixRM random_features(int frames) { return random_matrix(frames, 96, 1.0f); }
 
 TEST(Rollout, MatchesTheClosedFormLinearRecurrence) {
   const Eigen::Vector4f out{0.3f, -2.0f, -1.0f, 0.5f};
-  const DynamicsModel m = small_model(6, true, out);
+  DynamicsModel m = small_model(6, true, out);
   const double g = out[0], kappa = softplus(out[1]), c = softplus(out[2]), mass = softplus(out[3]);
   const int T = 200;
   MatrixRM z0 = random_matrix(1, 6, 1.0f);
-  for (const Gains gains : {Gains{}, Gains{2.0, 0.5, 1.5}, Gains{0.0, 1.0, 3.0}}) {
-    const RolloutResult r = rollout(m, random_features(T), 1, T, z0, gains);
-    // Per dimension, x_t = (z_t - z*, v_t) obeys x_t = A x_{t-1}: x_t = A^t x_0.
-    const double s = gains.spring * kappa / mass, d = gains.damping * c / mass;
-    Eigen::Matrix2d A;
-    A << 1 - s, 1 - d, -s, 1 - d;
-    for (int dim = 0; dim < 6; ++dim) {
-      const double z_star = m.z_ref[dim] + gains.pose * g / (gains.spring * kappa);
-      const Eigen::Vector2d x0(z0(0, dim) - z_star, 0.0);
-      for (int t : {1, 2, 10, 57, 199}) {
-        const Eigen::Matrix2d At = A.pow(double(t));
-        const Eigen::Vector2d x = At * x0;
-        EXPECT_NEAR(r.z(t, dim), x[0] + z_star, 2e-4 * (1 + std::abs(z_star))) << dim << " " << t;
-        EXPECT_NEAR(r.v(t, dim), x[1], 2e-4) << dim << " " << t;
+  for (const Integrator integrator : {Integrator::kSemiImplicitEuler, Integrator::kImplicitSpringDamper}) {
+    m.integrator = integrator;
+    for (const Gains gains : {Gains{}, Gains{2.0, 0.5, 1.5}, Gains{0.0, 1.0, 3.0}}) {
+      const RolloutResult r = rollout(m, random_features(T), 1, T, z0, gains);
+      // Per dimension, x_t = (z_t - z*, v_t) obeys x_t = A x_{t-1}: x_t = A^t x_0.
+      const double s = gains.spring * kappa / mass, d = gains.damping * c / mass;
+      Eigen::Matrix2d A;
+      if (integrator == Integrator::kSemiImplicitEuler) {
+        A << 1 - s, 1 - d, -s, 1 - d;
+      } else {  // v_t = (v_{t-1} - s x_{t-1}) / (1 + d + s), x_t = x_{t-1} + v_t
+        const double q = 1 / (1 + d + s);
+        A << 1 - s * q, q, -s * q, q;
+      }
+      for (int dim = 0; dim < 6; ++dim) {
+        const double z_star = m.z_ref[dim] + gains.pose * g / (gains.spring * kappa);
+        const Eigen::Vector2d x0(z0(0, dim) - z_star, 0.0);
+        for (int t : {1, 2, 10, 57, 199}) {
+          const Eigen::Matrix2d At = A.pow(double(t));
+          const Eigen::Vector2d x = At * x0;
+          EXPECT_NEAR(r.z(t, dim), x[0] + z_star, 2e-4 * (1 + std::abs(z_star))) << dim << " " << t;
+          EXPECT_NEAR(r.v(t, dim), x[1], 2e-4) << dim << " " << t;
+        }
       }
     }
   }
+}
+
+TEST(Rollout, TheImplicitSpringDamperSettlesWhereThePapersUpdateBlowsUp) {
+  // kappa / m = 20: far past the explicit update's stable range (about 4 - 2 c / m).
+  DynamicsModel m = small_model(4, true, {0.5f, 3.0f, -1.0f, -2.8f});
+  const MatrixRM z0 = random_matrix(1, 4, 1.0f);
+  EXPECT_THROW(rollout(m, random_features(400), 1, 400, z0, Gains{}), NonFiniteError);
+  m.integrator = Integrator::kImplicitSpringDamper;
+  for (const Gains gains : {Gains{}, Gains{4.0, 0.0, 4.0}, Gains{4.0, 4.0, 4.0}}) {
+    const RolloutResult r = rollout(m, random_features(400), 1, 400, z0, gains);
+    const double z_star = m.z_ref[0] + gains.pose * 0.5 / (gains.spring * softplus(3.0f));
+    EXPECT_NEAR(r.z(399, 0), z_star, 1e-4);
+  }
+}
+
+TEST(Rollout, TheNetworksSeeTheStateClamped) {
+  // Without the spring, the first step's velocity is a_pose g / m of the networks' inputs alone:
+  // two initial states beyond the clamp give the same one, and different ones unclamped.
+  DynamicsModel m = small_model(5, false);
+  const MatrixRM f = random_features(2);
+  const MatrixRM far = MatrixRM::Constant(1, 5, 40.0f), farther = MatrixRM::Constant(1, 5, 80.0f);
+  const auto first_v = [&](const MatrixRM& z0) { return rollout(m, f, 1, 2, z0, Gains{1.0, 1.0, 0.0}).v.row(1).eval(); };
+  EXPECT_GT((first_v(far) - first_v(farther)).norm(), 1e-4f);
+  m.state_clip = 3.0f;
+  EXPECT_EQ(first_v(far), first_v(farther));
+  m.state_clip = 0.0f;
+  EXPECT_THROW(DynamicsEngine{m}, Error);
 }
 
 TEST(Rollout, FrameZeroHoldsTheInitialState) {

@@ -58,6 +58,25 @@ def test_batched_core_matches_pytorch(example, reference, batch):
     assert relative_error(core.z, z.numpy()) < 1e-4
 
 
+def test_the_implicit_update_and_the_state_clamp_match_pytorch(example, reference, tmp_path):
+    """The stable update and the clamped network inputs, on a state that starts past the clamp."""
+    reference.integrator, reference.state_clip = "implicit_spring_damper", 0.5
+    try:
+        export(reference, tmp_path / "implicit.glb", trained=False)
+    finally:
+        reference.integrator, reference.state_clip = "semi_implicit_euler", float("inf")
+    core = drape.load(tmp_path / "implicit.glb").dynamics
+    assert core.core.integrator == "implicit_spring_damper" and core.core.state_clip == 0.5
+    back = load(tmp_path / "implicit.glb")
+    features = looped_features(example, MOCAP[1], STEPS + 1)
+    z0 = np.random.default_rng(1).standard_normal((3, 128)).astype(np.float32) * 3
+    rolled = core.rollout(features=features, init=z0, stiffness=4.0, damping=0.5, pose_response=2.0)
+    with torch.inference_mode():
+        z, v = back(torch.from_numpy(features)[None], torch.from_numpy(z0), pose=2.0, damping=0.5, spring=4.0)
+    assert relative_error(rolled.z, z.numpy()) < 1e-4
+    assert relative_error(rolled.v, v.numpy()) < 1e-4
+
+
 def test_export_round_trips_the_weights(tmp_path):
     torch.manual_seed(4)
     model = LatentDynamics(latent_dim=16, width=32, frame_rate=24).init_at_rest()

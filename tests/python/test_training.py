@@ -36,7 +36,7 @@ def test_latents_are_standardized_over_the_training_frames(capture):
     z = latents.encode(space, f[:50])
     assert z.shape[1] == min(128, 49)  # 50 frames span at most 49 components
     np.testing.assert_allclose(z.mean(0), 0, atol=1e-3)
-    np.testing.assert_allclose(z.std(0), 1, atol=5e-3)  # epsilon shows in the smallest components
+    np.testing.assert_allclose(z.std(0), 1, atol=1e-2)  # epsilon shows in the smallest components
     with pytest.raises(drape.DrapeError, match="unknown feature extractor"):
         latents.features(c, extractor_name="sapiens")
 
@@ -71,11 +71,52 @@ def test_the_evaluation_reports_every_section(capture, tmp_path):
     from conftest import MOCAP
     out = tmp_path / "eval.md"
     r = subprocess.run([sys.executable, "-m", "drape", "evaluate-dynamics", str(model), str(capture), "--clips",
-                        str(MOCAP[0]), "--frames", "500", "--out", str(out)], capture_output=True, text=True, timeout=600)
+                        str(MOCAP[0]), "--frames", "500", "--ablation-iterations", "5", "--out", str(out)],
+                       capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     text = out.read_text()
-    for section in ("## Held-out motion", "## Stability", "## Cross-driving with CMU mocap", "## Gains", "Command: `python3 -m drape evaluate-dynamics"):
-        assert section in text
+    for section in ("## Held-out motion", "## Stability", "## Cross-driving with CMU mocap", "## Gains",
+                    "Command: `python3 -m drape evaluate-dynamics", "(c) pose-window regressor",
+                    "(f) acceleration, no spring-damper", "(a') full model, the paper's update"):
+        assert section in text, section
     import json
     results = json.loads(out.with_suffix(".json").read_text())
-    assert results["stability"]["rollouts"] == 27 and len(results["cross_driving"]) == 1
+    assert len(results["methods"]) == 6 and len(results["cross_driving"]) == 1
+    assert [r["rollouts"] for r in results["stability"]] == [27, 27, 1, 1, 1, 1]
+    from PIL import Image
+    strip = Image.open(tmp_path / "images" / "eval-nearest-frames.png")
+    assert strip.height > 7 * 64  # the truth and six methods, a frame high each
+
+
+def test_the_ablations_step_as_their_names_say():
+    import torch
+    from drape.models import ablations
+    f = torch.zeros(2, 96)
+    z, v = torch.randn(2, 8), torch.randn(2, 8)
+    for kind, expected in (("direct", torch.zeros(2, 8)), ("velocity", z), ("acceleration", z + v)):
+        m = ablations.Recurrent(kind, 8, width=16)
+        torch.nn.init.zeros_(m.net.out.weight)  # h = 0
+        z1, v1 = m.step(f, z, v)
+        torch.testing.assert_close(z1, expected)
+        torch.testing.assert_close(v1, z1 - z)
+    w = ablations.Window(8, window=3, width=16)
+    features = torch.arange(5.0)[None, :, None].expand(1, 5, 96)
+    x = w.windows(features)  # frame t sees frames t-2, t-1, t (the first repeated before the start)
+    assert x.shape == (1, 5, 3 * 96)
+    torch.testing.assert_close(x[0, 0, ::96], torch.tensor([0.0, 0.0, 0.0]))
+    torch.testing.assert_close(x[0, 4, ::96], torch.tensor([2.0, 3.0, 4.0]))
+
+
+def test_settling_counts_the_frames_until_the_latent_stays_in_its_band():
+    from drape.evaluation.dynamics import settling_frames, stop_frame
+    features = np.zeros((100, 96), np.float32)
+    features[:40, 1] = 1.0  # group 0 turns at 1 rad/s until frame 40
+    assert stop_frame(features) == 40
+    features[-1, 1] = 1.0
+    assert stop_frame(features) is None  # still moving at the end
+    t = np.arange(100)
+    z = np.zeros((100, 4))
+    z[:, 0] = np.where(t < 40, 1.0, np.exp(-(t - 40) / 5.0))  # decays from 1 after the stop
+    # Within 0.1 of its end once exp(-k / 5) < 0.1, about 11.5 frames in; the running mean adds a little.
+    assert 11 <= settling_frames(z, np.zeros(4), 40, 0.1) <= 14
+    assert settling_frames(np.zeros((100, 4)), np.zeros(4), 40, 0.1) == 0

@@ -17,6 +17,12 @@ void check_finite(const float* data, Eigen::Index n, const std::string& what) {
 
 }  // namespace
 
+Integrator integrator_from_name(const std::string& name) {
+  for (std::size_t i = 0; i < kIntegratorNames.size(); ++i)
+    if (name == kIntegratorNames[i]) return Integrator(i);
+  throw Error("integrator '" + name + "' is not one Drape knows (" + kIntegratorNames[0] + ", " + kIntegratorNames[1] + ")");
+}
+
 void DynamicsModel::validate() const {
   if (latent_dim < 1 || latent_dim > 65536) throw Error("latent size " + std::to_string(latent_dim) + " is out of range");
   if (pose_dim != 96) throw Error("pose feature size is " + std::to_string(pose_dim) + ", Drape's features have 96");
@@ -28,6 +34,7 @@ void DynamicsModel::validate() const {
   check_finite(feature_std.data(), feature_std.size(), "pose feature std");
   if ((feature_std.array() <= 0).any()) throw Error("pose feature std must be positive");
   if (!(feature_clip > 0) || !std::isfinite(feature_clip)) throw Error("pose feature clip must be positive");
+  if (!(state_clip > 0)) throw Error("state clip must be positive (or infinite: no clamp)");
   if (z_ref.size() != latent_dim) throw Error("z_ref must have " + std::to_string(latent_dim) + " entries");
   check_finite(z_ref.data(), z_ref.size(), "z_ref");
   if (latent_bank.rows() > 0 && latent_bank.cols() != latent_dim)

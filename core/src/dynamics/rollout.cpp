@@ -168,9 +168,11 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
     const auto refresh_state = [&] {
       for (int k = 0; k < K; ++k) {
         float* row = state.data() + std::size_t(k) * ld_state;
-        Eigen::Map<Eigen::RowVectorXf>(row, D) = z.row(k);
-        Eigen::Map<Eigen::RowVectorXf>(row + D, D) = v.row(k);
-        row[2 * D] = v.row(k).norm();
+        const float clip = model.state_clip;
+        Eigen::Map<Eigen::RowVectorXf> zin(row, D), vin(row + D, D);
+        zin = z.row(k).array().max(-clip).min(clip);
+        vin = v.row(k).array().max(-clip).min(clip);
+        row[2 * D] = vin.norm();
       }
     };
     refresh_state();
@@ -233,10 +235,12 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
       for (int k = 0; k < K; ++k) {
         auto zk = z.row(k);
         auto vk = v.row(k);
-        const auto a = (ap * out[kPoseForce].row(k).array() - ad * out[kDamping].row(k).array() * vk.array() -
-                        as * out[kStiffness].row(k).array() * (zk - z_ref).array()) /
-                       out[kMass].row(k).array();
-        vk.array() += a;
+        const auto g = out[kPoseForce].row(k).array(), kappa = out[kStiffness].row(k).array(),
+                   c = out[kDamping].row(k).array(), m = out[kMass].row(k).array();
+        if (model.integrator == Integrator::kImplicitSpringDamper)
+          vk = (m * vk.array() + ap * g - as * kappa * (zk - z_ref).array()) / (m + ad * c + as * kappa);
+        else
+          vk.array() += (ap * g - ad * c * vk.array() - as * kappa * (zk - z_ref).array()) / m;
         zk += vk;
       }
       if (!z.allFinite() || !v.allFinite()) {

@@ -60,6 +60,19 @@ DynamicsModel read_dynamics(const tinygltf::Model& model, const json& ext, const
   const json& clip = member(d, "feature_clip", "dynamics", source);
   if (!clip.is_number()) throw Error(source + ": dynamics.feature_clip must be a number");
   m.feature_clip = clip.get<float>();
+  // Optional, for files written before they existed: the paper's update, no state clamp.
+  if (d.contains("state_clip")) {
+    if (!d["state_clip"].is_number()) throw Error(source + ": dynamics.state_clip must be a number");
+    m.state_clip = d["state_clip"].get<float>();
+  }
+  if (d.contains("integrator")) {
+    if (!d["integrator"].is_string()) throw Error(source + ": dynamics.integrator must be a string");
+    try {
+      m.integrator = integrator_from_name(d["integrator"].get<std::string>());
+    } catch (const Error& e) {
+      throw Error(source + ": dynamics." + e.what());
+    }
+  }
   const json& activation = member(d, "hidden_activation", "dynamics", source);
   if (!activation.is_string() || activation.get<std::string>() != "gelu")
     throw Error(source + ": dynamics.hidden_activation " + activation.dump() + " is not supported (Drape's networks use \"gelu\")");
@@ -190,10 +203,12 @@ std::vector<unsigned char> serialize_avatar(const Avatar& a) {
                        {"pose_dim", m.pose_dim},
                        {"frame_rate", m.frame_rate},
                        {"feature_clip", m.feature_clip},
+                       {"integrator", kIntegratorNames[int(m.integrator)]},
                        {"groups", std::vector<std::string>(kGroupNames.begin(), kGroupNames.end())},
                        {"hidden_activation", "gelu"},
                        {"layers", layers}};
     if (!m.joint_groups.empty()) ext["dynamics"]["joint_groups"] = m.joint_groups;
+    if (std::isfinite(m.state_clip)) ext["dynamics"]["state_clip"] = m.state_clip;
     w.add_tensor("dynamics.feature_mean", {m.pose_dim}, m.feature_mean.data());
     w.add_tensor("dynamics.feature_std", {m.pose_dim}, m.feature_std.data());
     w.add_tensor("dynamics.z_ref", {m.latent_dim}, m.z_ref.data());

@@ -1,18 +1,55 @@
-"""Evaluating a trained latent dynamics model (issue: capture studio and trained dynamics):
-held-out latent error and jitter beside the static latent, stability over the gains on long
-looped rollouts, cross-driving with CMU mocap, and what each gain does. Every figure comes from
-the core's rollout; `report()` renders them as the markdown in docs/dynamics-evaluation.md.
+"""Evaluating a trained latent dynamics model (issue: capture studio and trained dynamics).
+
+Side by side on the same captures: (a) the model, (a') the same model trained with the paper's
+update, (b) the static z_ref, (c)-(f) the ablations of models/ablations.py trained on the same
+training parts, and the last training latent held. Figures: held-out latent MSE, jitter and
+settling; stability over the gains on long looped rollouts; cross-driving with CMU mocap; what
+each gain does; a picture of the nearest training frames. The spring-damper models roll out
+in the core, the ablations in PyTorch. `report()` renders the markdown of
+docs/dynamics-evaluation.md.
 """
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
 
 import numpy as np
+import torch
 
 from .. import _core
 from ..avatar import Dynamics, load
-from ..motion import read_bvh
+from ..models import ablations
+from ..motion import pose_features, read_bvh
 from ..training import dynamics as training
+
+FULL, PAPER = "(a) full model", "(a') full model, the paper's update"
+STATIC, HELD = "(b) static z_ref", "last training latent held"
+MOVING = 0.1  # rad/s: a body whose every group turns slower than this holds its pose
+BAND = 0.1    # settled: within this fraction of the truth's largest excursion after the stop
+
+
+@dataclass
+class Method:
+    """Something that rolls latents out: the core's model or a PyTorch one."""
+    label: str
+    dynamics: object  # avatar.Dynamics, or a models LatentRollout
+    has_gains: bool
+
+    def rollout(self, features, z0, v0=None, stiffness=1.0, damping=1.0, pose=1.0):
+        """(z, v) as numpy arrays, or None when the rollout left float range."""
+        if isinstance(self.dynamics, Dynamics):
+            try:
+                r = self.dynamics.rollout(features=features, init=z0, velocity=v0, stiffness=stiffness,
+                                          damping=damping, pose_response=pose)
+            except _core.NonFiniteError:
+                return None
+            return r.z, r.v
+        with torch.inference_mode():
+            z0 = torch.as_tensor(np.asarray(z0, np.float32)).reshape(1, -1)
+            v0 = None if v0 is None else torch.as_tensor(np.asarray(v0, np.float32)).reshape(1, -1)
+            z, v = self.dynamics(torch.as_tensor(features)[None], z0, v0=v0)
+        z, v = z[0].numpy(), v[0].numpy()
+        return (z, v) if np.isfinite(z).all() else None
 
 
 def load_training_data(model_path, captures, train_fraction=0.7):
@@ -23,15 +60,41 @@ def load_training_data(model_path, captures, train_fraction=0.7):
     return training.load_training_data(captures, train_fraction, space=space)
 
 
-def evaluate(model_path, captures, clips=(), frames: int = 20000, train_fraction: float = 0.7) -> dict:
-    """Every figure of the report, the captures read once."""
+def train_ablations(data, iterations: int, progress=print) -> list[Method]:
+    """(a') and (c)-(f), trained on the same training parts with the same curriculum."""
+    curriculum = training.Curriculum(iterations=iterations)
+    d = data.space.projection.shape[0]
+    progress(f"training {PAPER}")
+    paper, _ = training.train(data, curriculum, progress=lambda _: None,
+                              model=training.init_model(data, integrator="semi_implicit_euler"))
+    methods = [Method(PAPER, for_trained(paper), True)]
+    progress(f"training {ablations.LABELS['window']}")
+    window = training.fit_window(training.fit_statistics(ablations.Window(d), data), data, progress=lambda _: None)
+    methods.append(Method(ablations.LABELS["window"], window.eval(), False))
+    for kind in ablations.RECURRENT:
+        progress(f"training {ablations.LABELS[kind]}")
+        model = training.fit_statistics(ablations.Recurrent(kind, d, state_clip=training.STATE_CLIP), data)
+        model, _ = training.train(data, curriculum, progress=lambda _: None, model=model)
+        methods.append(Method(ablations.LABELS[kind], model.eval(), False))
+    return methods
+
+
+def evaluate(model_path, captures, clips=(), frames: int = 20000, train_fraction: float = 0.7,
+             ablation_iterations: int = 300, progress=print) -> tuple[dict, list, object]:
+    """(every figure of the report, the methods, the training data), the captures read once;
+    `ablation_iterations` 0 leaves the ablations out."""
     model = load(model_path)
     dyn = model.require_dynamics()
     data = load_training_data(model_path, captures, train_fraction)
+    methods = [Method(FULL, dyn, True)]
+    if ablation_iterations > 0:
+        methods += train_ablations(data, ablation_iterations, progress)
     p = model.provenance
+    progress("evaluating")
     return {"model": str(model_path), "provenance": ("trained on " + p.trained_on) if p.trained else "UNTRAINED",
-            "held_out": held_out(dyn, data), "stability": stability(dyn, data, frames=frames),
-            "cross_driving": cross_driving(dyn, clips), "gains": gains(dyn, data)}
+            "ablation_iterations": ablation_iterations, "methods": [m.label for m in methods],
+            "held_out": held_out(methods, data), "stability": stability(methods, data, frames=frames),
+            "cross_driving": cross_driving(methods, clips), "gains": gains(dyn, data)}, methods, data
 
 
 def _jitter(z: np.ndarray) -> float:
@@ -39,59 +102,96 @@ def _jitter(z: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(z, 2, axis=0), axis=1).mean()) if len(z) > 2 else 0.0
 
 
-def _rollout(dyn, features, z0, v0=None, stiffness=1.0, damping=1.0, pose=1.0):
-    return dyn.rollout(features=features, init=z0, velocity=v0, stiffness=stiffness, damping=damping,
-                       pose_response=pose)
+def stop_frame(features: np.ndarray) -> int | None:
+    """The first frame from which the body holds its pose to the end (every group's mean
+    angular speed below MOVING), or None when it is still moving at the end."""
+    moving = np.nonzero(features[:, 1:84:6].max(axis=1) > MOVING)[0]
+    stop = 0 if len(moving) == 0 else int(moving[-1]) + 1
+    return stop if stop < len(features) else None
 
 
-def held_out(dyn, data) -> list[dict]:
-    """Per capture: the model's free rollout over the held-out part, from the true state at its
-    start, against the extracted latents; beside the static latent z_ref and the last training
-    latent, each held at every frame."""
+def _distance(z, z_ref):
+    """|z - z_ref| over a 5-frame running mean: the extracted latents are noisy frame to frame."""
+    d = np.linalg.norm(z - z_ref, axis=1)
+    return np.convolve(np.pad(d, 2, mode="edge"), np.ones(5) / 5, mode="valid")
+
+
+def settling_frames(z, z_ref, stop: int, band: float) -> int:
+    """Frames after `stop` until |z - z_ref| stays within `band` of where it ends."""
+    d = _distance(z, z_ref)[stop:]
+    outside = np.nonzero(np.abs(d - d[-5:].mean()) > band)[0]
+    return 0 if len(outside) == 0 else int(outside[-1]) + 1
+
+
+def held_out(methods, data) -> list[dict]:
+    """Per capture: each method's free rollout over the held-out part, from the true state at
+    its start, against the extracted latents; beside z_ref and the last training latent held."""
     rows = []
+    z_ref = methods[0].dynamics.z_ref
     for s in data.sequences:
         truth = s.latents[s.split:]
         z0, v0 = s.latents[s.split], s.latents[s.split] - s.latents[s.split - 1]
-        try:
-            z = _rollout(dyn, s.features[s.split:], z0, v0).z
-        except _core.NonFiniteError:  # a diverged rollout is a result, not a failure of the evaluation
-            z = np.full(truth.shape, np.inf, dtype=np.float32)
-        static = np.broadcast_to(dyn.z_ref, truth.shape)
-        held = np.broadcast_to(s.latents[s.split - 1], truth.shape)
-        rows.append({"capture": s.name, "frames": len(truth),
-                     "mse": {"full model": float(((z - truth) ** 2).mean()),
-                             "static z_ref": float(((static - truth) ** 2).mean()),
-                             "last training latent held": float(((held - truth) ** 2).mean())},
-                     "jitter": {"full model": _jitter(z), "static z_ref": 0.0, "extracted": _jitter(truth)}})
+        rolled = {m.label: m.rollout(s.features[s.split:], z0, v0) for m in methods}
+        rolled = {k: (np.full(truth.shape, np.inf, np.float32) if r is None else r[0]) for k, r in rolled.items()}
+        rolled[STATIC] = np.broadcast_to(z_ref, truth.shape)
+        rolled[HELD] = np.broadcast_to(s.latents[s.split - 1], truth.shape)
+        row = {"capture": s.name, "frames": len(truth),
+               "mse": {k: float(((z - truth) ** 2).mean()) for k, z in rolled.items()},
+               "jitter": {**{k: _jitter(z) for k, z in rolled.items()}, "extracted": _jitter(truth)}}
+        stop = stop_frame(s.features[s.split:])
+        if stop is not None and len(truth) - stop >= 20:
+            d = _distance(truth, z_ref)[stop:]
+            band = BAND * float(np.abs(d - d[-5:].mean()).max())
+            row["settling"] = {"hold_frames": len(truth) - stop,
+                               **{k: (settling_frames(z, z_ref, stop, band) if np.isfinite(z).all() else None)
+                                  for k, z in rolled.items() if k not in (STATIC, HELD)},
+                               "extracted": settling_frames(truth, z_ref, stop, band)}
+        rows.append(row)
     return rows
 
 
-def stability(dyn, data, frames: int = 20000, gains=(0.0, 2.0, 4.0)) -> dict:
-    """Max |z| over a `frames`-long rollout on the captures' motions looped, for every
-    combination of the three gains from `gains`."""
+def _looped(data, frames):
     looped = np.concatenate([s.features for s in data.sequences])
-    looped = np.tile(looped, (-(-frames // len(looped)), 1))[:frames]
-    worst, finite = 0.0, True
-    for k, d, p in itertools.product(gains, repeat=3):
-        try:
-            z = _rollout(dyn, looped, "rest", stiffness=k, damping=d, pose=p).z
-            worst = max(worst, float(np.linalg.norm(z, axis=1).max()))
-        except _core.NonFiniteError:
-            finite = False
-    return {"frames": frames, "gains": list(gains), "max_norm_z": worst, "finite": finite,
-            "rollouts": len(gains) ** 3}
+    return np.tile(looped, (-(-frames // len(looped)), 1))[:frames]
 
 
-def cross_driving(dyn, clips) -> list[dict]:
-    """The model driven by mocap nobody here made: stability and jitter per clip."""
+def stability(methods, data, frames: int = 20000, gains=(0.0, 2.0, 4.0)) -> list[dict]:
+    """Per method, max |z| over `frames`-long rollouts on the captures' motions looped: for
+    every combination of the three gains from `gains` where the method has gains, overall and
+    with the spring on (with no spring nothing pulls z back, so it drifts by design)."""
+    looped = _looped(data, frames)
+    rows = []
+    for m in methods:
+        combos = list(itertools.product(gains, repeat=3)) if m.has_gains else [(1.0, 1.0, 1.0)]
+        worst, worst_sprung, diverged = 0.0, 0.0, 0
+        for k, d, p in combos:
+            r = m.rollout(looped, m.dynamics.z_ref if m.has_gains else data.sequences[0].latents[0],
+                          stiffness=k, damping=d, pose=p)
+            if r is None:
+                diverged += 1
+                continue
+            peak = float(np.linalg.norm(r[0], axis=1).max())
+            worst = max(worst, peak)
+            if k > 0:
+                worst_sprung = max(worst_sprung, peak)
+        rows.append({"method": m.label, "frames": frames, "rollouts": len(combos), "diverged": diverged,
+                     "max_norm_z": worst, "max_norm_z_spring_on": worst_sprung if m.has_gains else worst})
+    return rows
+
+
+def cross_driving(methods, clips) -> list[dict]:
+    """Each method driven by mocap nobody here made, from z_ref: stability and jitter per clip."""
     rows = []
     for clip in clips:
-        try:
-            z = dyn.rollout(read_bvh(clip)).z
-            rows.append({"clip": str(clip), "frames": len(z), "max_norm_z": float(np.linalg.norm(z, axis=1).max()),
-                         "jitter": _jitter(z), "finite": True})
-        except _core.NonFiniteError as e:
-            rows.append({"clip": str(clip), "finite": False, "error": str(e)})
+        motion = read_bvh(clip)
+        f = pose_features(motion, methods[0].dynamics.joint_groups_for(motion.joint_names),
+                          fps=methods[0].dynamics.frame_rate)
+        row = {"clip": str(clip), "frames": len(f)}
+        for m in methods:
+            r = m.rollout(f, methods[0].dynamics.z_ref)
+            row[m.label] = None if r is None else {"max_norm_z": float(np.linalg.norm(r[0], axis=1).max()),
+                                                   "jitter": _jitter(r[0])}
+        rows.append(row)
     return rows
 
 
@@ -101,7 +201,9 @@ def gains(dyn, data) -> dict:
     |z - z_0| first reaches half its peak after the motion starts)."""
 
     def over_all(fn, **g):
-        return float(np.mean([fn(_rollout(dyn, s.features, "rest", **g)) for s in data.sequences]))
+        return float(np.mean([fn(dyn.rollout(features=s.features, init="rest", stiffness=g.get("stiffness", 1.0),
+                                              damping=g.get("damping", 1.0), pose_response=g.get("pose", 1.0)))
+                              for s in data.sequences]))
 
     dist = lambda r: np.linalg.norm(r.z - dyn.z_ref, axis=1).mean()
     speed = lambda r: np.linalg.norm(r.v, axis=1).mean()
@@ -121,47 +223,14 @@ def for_trained(model) -> Dynamics:
 
 
 def held_out_lines(rows) -> list[str]:
-    return [f"held out {r['capture'].rsplit('/', 1)[-1]}: model {r['mse']['full model']:.4f}, static z_ref "
-            f"{r['mse']['static z_ref']:.4f} ({r['frames']} frames)" for r in rows]
+    return [f"held out {_name(r['capture'])}: model {r['mse'][FULL]:.4f}, static z_ref "
+            f"{r['mse'][STATIC]:.4f} ({r['frames']} frames)" for r in rows]
 
 
 def held_out_summary(rows) -> str:
     """One line for a model file's note."""
-    return ", ".join(f"{r['capture'].rsplit('/', 1)[-1]} {r['mse']['full model']:.3f} "
-                     f"(static z_ref {r['mse']['static z_ref']:.3f})" for r in rows)
+    return ", ".join(f"{_name(r['capture'])} {r['mse'][FULL]:.3f} (static z_ref {r['mse'][STATIC]:.3f})" for r in rows)
 
 
-def report(results: dict, command: str) -> str:
-    lines = ["# Latent dynamics evaluation", "",
-             f"Command: `{command}`. Model: `{results['model']}` ({results['provenance']}).", ""]
-    lines += ["## Held-out motion", "",
-              "Free rollouts over each capture's held-out part (its last 30 %, which the model did not train on; in "
-              "Drape's default motions mostly the settling after the motion stops), started from the true state "
-              "there, against the extracted latents; beside the static z_ref and the last training latent held.", "",
-              "| capture | frames | latent MSE: full model | static z_ref | last training latent held | "
-              "jitter: model | jitter: extracted |",
-              "|---|---|---|---|---|---|---|"]
-    for r in results["held_out"]:
-        name = r["capture"].rsplit("/", 1)[-1]
-        lines.append(f"| {name} | {r['frames']} | {r['mse']['full model']:.4f} | {r['mse']['static z_ref']:.4f} | "
-                     f"{r['mse']['last training latent held']:.4f} | {r['jitter']['full model']:.4f} | "
-                     f"{r['jitter']['extracted']:.4f} |")
-    s = results["stability"]
-    lines += ["", "## Stability", "",
-              f"{s['rollouts']} rollouts of {s['frames']:,} frames on the captures' motions looped, every combination "
-              f"of stiffness, damping and pose gains in {s['gains']}: max |z| = {s['max_norm_z']:.2f}, "
-              f"{'all finite' if s['finite'] else 'SOME DIVERGED'}.", "",
-              "## Cross-driving with CMU mocap", "", "| clip | frames | max |z| | jitter |", "|---|---|---|---|"]
-    for r in results["cross_driving"]:
-        name = r["clip"].rsplit("/", 1)[-1]
-        lines.append(f"| {name} | {r.get('frames', '-')} | " +
-                     (f"{r['max_norm_z']:.2f} | {r['jitter']:.4f} |" if r["finite"] else "diverged | - |"))
-    g = results["gains"]
-    lines += ["", "## Gains (paper §4.2)", "", "| gain | measure | x0.5 | x2 | as the paper says? |", "|---|---|---|---|---|",
-              f"| spring | mean \\|z − z_ref\\| | {g['spring']['x0.5']:.3f} | {g['spring']['x2']:.3f} | "
-              f"{'yes' if g['spring']['x2'] < g['spring']['x0.5'] else 'no'} |",
-              f"| damping | mean \\|v\\| | {g['damping']['x0.5']:.4f} | {g['damping']['x2']:.4f} | "
-              f"{'yes' if g['damping']['x2'] < g['damping']['x0.5'] else 'no'} |",
-              f"| pose | frames to half the peak response | {g['pose']['x0.5']:.1f} | {g['pose']['x2']:.1f} | "
-              f"{'yes' if g['pose']['x2'] < g['pose']['x0.5'] else 'no'} |", ""]
-    return "\n".join(lines)
+def _name(path: str) -> str:
+    return str(path).rstrip("/").rsplit("/", 1)[-1]

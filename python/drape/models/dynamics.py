@@ -16,6 +16,7 @@ from torch import nn
 from .. import _core
 
 FORCE_NETS = _core.FORCE_NET_NAMES  # pose_force, stiffness, damping, mass
+INTEGRATORS = ("semi_implicit_euler", "implicit_spring_damper")  # see core/include/drape/dynamics/model.hpp
 POSITIVE = {"stiffness", "damping", "mass"}
 
 
@@ -41,21 +42,59 @@ class ForceMLP(nn.Module):
         return F.softplus(x) if self.positive else x
 
 
-class LatentDynamics(nn.Module):
+class LatentRollout(nn.Module):
+    """What every latent model here shares: pose-feature standardization, the clamped state
+    the networks see, and the rollout loop over `step`. The spring-damper model below and the
+    evaluation's ablations (models/ablations.py) differ only in `step`."""
+
+    def __init__(self, latent_dim: int, pose_dim: int, frame_rate: float, feature_clip: float, state_clip: float):
+        super().__init__()
+        self.latent_dim, self.pose_dim, self.frame_rate = latent_dim, pose_dim, float(frame_rate)
+        self.feature_clip, self.state_clip = float(feature_clip), float(state_clip)
+        self.register_buffer("feature_mean", torch.zeros(pose_dim))
+        self.register_buffer("feature_std", torch.ones(pose_dim))
+        self.register_buffer("z_ref", torch.zeros(latent_dim))
+
+    def net_input(self, f: torch.Tensor, z: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+        """[f; z; v; |v|] with the state clamped to +-state_clip, as the core builds it."""
+        z, v = z.clamp(-self.state_clip, self.state_clip), v.clamp(-self.state_clip, self.state_clip)
+        return torch.cat([f, z, v, torch.linalg.vector_norm(v, dim=-1, keepdim=True)], dim=-1)
+
+    def step(self, f: torch.Tensor, z: torch.Tensor, v: torch.Tensor, pose: float = 1.0, damping: float = 1.0,
+             spring: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
+        raise NotImplementedError
+
+    def standardize(self, features: torch.Tensor) -> torch.Tensor:
+        z = (features - self.feature_mean) / self.feature_std
+        return z.clamp(-self.feature_clip, self.feature_clip)
+
+    def forward(self, features: torch.Tensor, z0: torch.Tensor, pose: float = 1.0, damping: float = 1.0,
+                spring: float = 1.0, v0: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """features (K or 1, T, 96) raw, z0 (K, d_z) -> z, v of shape (K, T, d_z)."""
+        f = self.standardize(features).expand(z0.shape[0], -1, -1)
+        z, v = z0, torch.zeros_like(z0) if v0 is None else v0
+        zs, vs = [z], [v]
+        for t in range(1, f.shape[1]):
+            z, v = self.step(f[:, t], z, v, pose, damping, spring)
+            zs.append(z)
+            vs.append(v)
+        return torch.stack(zs, 1), torch.stack(vs, 1)
+
+
+class LatentDynamics(LatentRollout):
     __jit_ignored_attributes__ = ["joint_groups"]  # metadata for the file, not for TorchScript
 
     def __init__(self, latent_dim: int = 128, pose_dim: int = 96, width: int = 256, hidden_layers: int = 4,
-                 frame_rate: float = 30.0, feature_clip: float = 5.0):
-        super().__init__()
-        self.latent_dim, self.pose_dim, self.frame_rate = latent_dim, pose_dim, float(frame_rate)
-        self.feature_clip = float(feature_clip)
+                 frame_rate: float = 30.0, feature_clip: float = 5.0, integrator: str = "semi_implicit_euler",
+                 state_clip: float = math.inf):
+        super().__init__(latent_dim, pose_dim, frame_rate, feature_clip, state_clip)
+        if integrator not in INTEGRATORS:
+            raise _core.DrapeError(f"integrator '{integrator}' is not one Drape knows ({', '.join(INTEGRATORS)})")
+        self.integrator = integrator
         self.joint_groups = {}  # group -> joint names of the skeleton trained on, when known
         in_dim = pose_dim + 2 * latent_dim + 1
         self.nets = nn.ModuleDict({name: ForceMLP(in_dim, latent_dim, width, hidden_layers, name in POSITIVE)
                                    for name in FORCE_NETS})
-        self.register_buffer("feature_mean", torch.zeros(pose_dim))
-        self.register_buffer("feature_std", torch.ones(pose_dim))
-        self.register_buffer("z_ref", torch.zeros(latent_dim))
         self.register_buffer("latent_bank", torch.zeros(0, latent_dim))
 
     @torch.no_grad()
@@ -78,37 +117,23 @@ class LatentDynamics(nn.Module):
         """Shifts the pose force's output bias so that g = 0 for a character standing still in the
         given pose (raw features, (96,)) at z_ref: a latent at rest then stays at rest."""
         f = self.standardize(rest_features.reshape(1, -1))
-        x = torch.cat([f, self.z_ref[None], torch.zeros(1, self.latent_dim + 1)], dim=-1)
+        x = self.net_input(f, self.z_ref[None], torch.zeros(1, self.latent_dim))
         self.nets["pose_force"].out.bias.sub_(self.nets["pose_force"](x)[0])
         return self
 
     def step(self, f: torch.Tensor, z: torch.Tensor, v: torch.Tensor, pose: float = 1.0, damping: float = 1.0,
              spring: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
         """One update from standardized features f (K, 96) and the state (K, d_z) of the previous frame."""
-        x = torch.cat([f, z, v, torch.linalg.vector_norm(v, dim=-1, keepdim=True)], dim=-1)
+        x = self.net_input(f, z, v)
         g = self.nets["pose_force"](x)
         kappa = self.nets["stiffness"](x)
         c = self.nets["damping"](x)
         m = self.nets["mass"](x)
-        a = (pose * g - damping * c * v - spring * kappa * (z - self.z_ref)) / m
-        v = v + a
+        if self.integrator == "implicit_spring_damper":
+            v = (m * v + pose * g - spring * kappa * (z - self.z_ref)) / (m + damping * c + spring * kappa)
+        else:
+            v = v + (pose * g - damping * c * v - spring * kappa * (z - self.z_ref)) / m
         return z + v, v
-
-    def standardize(self, features: torch.Tensor) -> torch.Tensor:
-        z = (features - self.feature_mean) / self.feature_std
-        return z.clamp(-self.feature_clip, self.feature_clip)
-
-    def forward(self, features: torch.Tensor, z0: torch.Tensor, pose: float = 1.0, damping: float = 1.0,
-                spring: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
-        """features (K or 1, T, 96) raw, z0 (K, d_z) -> z, v of shape (K, T, d_z)."""
-        f = self.standardize(features).expand(z0.shape[0], -1, -1)
-        z, v = z0, torch.zeros_like(z0)
-        zs, vs = [z], [v]
-        for t in range(1, f.shape[1]):
-            z, v = self.step(f[:, t], z, v, pose, damping, spring)
-            zs.append(z)
-            vs.append(v)
-        return torch.stack(zs, 1), torch.stack(vs, 1)
 
     # --- the avatar file ---------------------------------------------------------------------
 
@@ -123,7 +148,8 @@ class LatentDynamics(nn.Module):
         return {k: v.detach().cpu().float().contiguous().numpy() for k, v in out.items()}
 
     def to_core(self) -> _core.DynamicsModel:
-        core = _core.DynamicsModel.from_tensors(self.core_tensors(), self.frame_rate, self.feature_clip)
+        core = _core.DynamicsModel.from_tensors(self.core_tensors(), self.frame_rate, self.feature_clip,
+                                                self.integrator, self.state_clip)
         core.joint_groups = self.joint_groups
         return core
 
@@ -135,7 +161,8 @@ class LatentDynamics(nn.Module):
             raise _core.DrapeError(f"the force networks have different layer sizes ({core.layer_sizes}); "
                                    "the PyTorch reference needs them equal")
         model = cls(core.latent_dim, core.pose_dim, width=sizes[1], hidden_layers=len(sizes) - 2,
-                    frame_rate=core.frame_rate, feature_clip=core.feature_clip)
+                    frame_rate=core.frame_rate, feature_clip=core.feature_clip, integrator=core.integrator,
+                    state_clip=core.state_clip)
         state = {k: torch.from_numpy(t[k]) for k in ("feature_mean", "feature_std", "z_ref")}
         state["latent_bank"] = torch.from_numpy(t["latent_bank"]) if "latent_bank" in t else torch.zeros(0, core.latent_dim)
         for name in FORCE_NETS:

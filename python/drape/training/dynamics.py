@@ -98,22 +98,35 @@ def _character_rig(capture):
         return None
 
 
-def init_model(data: TrainingData) -> LatentDynamics:
-    model = LatentDynamics(latent_dim=data.space.projection.shape[0], frame_rate=30.0).init_at_rest()
-    with torch.no_grad():  # a gentle pose force to start with, so early long rollouts stay bounded
-        model.nets["pose_force"].out.weight.mul_(0.1)
-        model.nets["pose_force"].out.bias.zero_()
+# The networks see the state clamped to this many standardized units: a little beyond what
+# whitened training latents reach (their trailing dimensions are close to unit white noise).
+STATE_CLIP = 6.0
+
+
+def fit_statistics(model, data: TrainingData):
+    """Feature standardization and z_ref from the training parts (any LatentRollout)."""
     train = np.concatenate([s.features[: s.split] for s in data.sequences])
-    first = data.sequences[0]
     with torch.no_grad():
         model.feature_mean.copy_(torch.from_numpy(train.mean(axis=0)))
         # One scale per kind of feature, shared by the groups: a feature that hardly varies in
         # the captures would otherwise turn real mocap's ordinary values into extreme inputs.
         model.feature_std.copy_(torch.from_numpy(pooled_std(train)))
-        model.z_ref.copy_(torch.from_numpy(first.latents[0]))  # the first training frame's latent
+        model.z_ref.copy_(torch.from_numpy(data.sequences[0].latents[0]))  # the first training frame's latent
+    return model
+
+
+def init_model(data: TrainingData, integrator: str = "implicit_spring_damper") -> LatentDynamics:
+    """The spring-damper model to train. By default with the implicit spring and damper and the
+    clamped state (models/dynamics.py): with the paper's update some gains in [0, 4], and real
+    mocap, drive trained models past float range (docs/dynamics-evaluation.md)."""
+    model = LatentDynamics(latent_dim=data.space.projection.shape[0], frame_rate=30.0, integrator=integrator,
+                           state_clip=STATE_CLIP).init_at_rest()
+    with torch.no_grad():  # a gentle pose force to start with, so early long rollouts stay bounded
+        model.nets["pose_force"].out.weight.mul_(0.1)
+        model.nets["pose_force"].out.bias.zero_()
         model.latent_bank = torch.from_numpy(np.concatenate([s.latents[: s.split] for s in data.sequences]))
     model.joint_groups = data.groups
-    return model
+    return fit_statistics(model, data)
 
 
 def _windows(data, rng, batch, horizon):
@@ -150,11 +163,13 @@ def rollout_loss(model, features, targets, teacher_forcing, generator):
     return loss / steps
 
 
-def train(data: TrainingData, curriculum: Curriculum = Curriculum(), progress=print) -> tuple[LatentDynamics, list]:
+def train(data: TrainingData, curriculum: Curriculum = Curriculum(), progress=print, model=None):
+    """Trains `model` (any recurrent LatentRollout; by default init_model(data)) with the
+    curriculum; returns it and the loss history."""
     torch.manual_seed(curriculum.seed)
     rng = np.random.default_rng(curriculum.seed)
     generator = torch.Generator().manual_seed(curriculum.seed)
-    model = init_model(data)
+    model = init_model(data) if model is None else model
     opt = torch.optim.Adam(model.parameters(), lr=curriculum.lr)
     history, skipped = [], 0
     started = time.perf_counter()
@@ -180,3 +195,23 @@ def train(data: TrainingData, curriculum: Curriculum = Curriculum(), progress=pr
     if skipped:
         progress(f"{skipped} batches skipped: their free rollouts left float range")
     return model, history
+
+
+def fit_window(model, data: TrainingData, iterations: int = 2000, batch: int = 256, lr: float = 5e-4, seed: int = 0,
+               progress=print):
+    """Trains the stateless pose-window regressor (models/ablations.Window) by plain per-frame
+    MSE on the training parts: it has no rollout to unroll, so it gets Adam at a higher rate."""
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    windows = torch.cat([model.windows(torch.from_numpy(s.features[None]))[0, : s.split] for s in data.sequences])
+    targets = torch.from_numpy(np.concatenate([s.latents[: s.split] for s in data.sequences]))
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    for it in range(iterations):
+        pick = torch.from_numpy(rng.integers(0, len(targets), size=batch))
+        loss = torch.mean((model.net(windows[pick]) - targets[pick]) ** 2)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        if it % 500 == 0 or it == iterations - 1:
+            progress(f"window regressor {it + 1}/{iterations}: loss {float(loss.detach()):.4f}")
+    return model

@@ -4,6 +4,7 @@
 // [f_pose (standardized); z_{t-1}; v_{t-1}; |v_{t-1}|].
 #include <Eigen/Core>
 #include <array>
+#include <limits>
 #include <map>
 #include <string>
 #include <vector>
@@ -23,6 +24,18 @@ struct ForceNet {
   bool positive = false;
 };
 
+// How a step integrates the forces (Delta t = 1 frame, a = (F_pose - F_damping - F_spring) / m):
+//  kSemiImplicitEuler: the paper's update, v_t = v_{t-1} + a(z_{t-1}, v_{t-1}), z_t = z_{t-1} + v_t.
+//    Stable only while the (gain-scaled) stiffness and damping stay small against the mass.
+//  kImplicitSpringDamper: the spring and damper act on the new state, so with the step's
+//    g, kappa, c, m held the update solves, per dimension,
+//      v_t = (m v_{t-1} + a_p g - a_s kappa (z_{t-1} - z_ref)) / (m + a_d c + a_s kappa),
+//    z_t = z_{t-1} + v_t: unconditionally stable for the linear spring-damper at any gains.
+enum class Integrator { kSemiImplicitEuler, kImplicitSpringDamper };
+inline constexpr std::array<const char*, 2> kIntegratorNames{"semi_implicit_euler", "implicit_spring_damper"};
+// Throws drape::Error listing the known names.
+Integrator integrator_from_name(const std::string& name);
+
 enum ForceKind { kPoseForce = 0, kStiffness = 1, kDamping = 2, kMass = 3 };
 inline constexpr std::array<const char*, 4> kForceNetNames{"pose_force", "stiffness", "damping", "mass"};
 
@@ -35,6 +48,11 @@ struct DynamicsModel {
   // Standardized features are clamped to [-clip, clip]: motion far outside what the model saw
   // (mocap noise, other skeletons) then cannot drive the networks to absurd forces.
   float feature_clip = 5.0f;
+  // The state (z, v) enters the networks clamped per dimension to [-clip, clip] (standardized
+  // latent units; infinity: unclamped), so a state far outside training cannot make them
+  // extrapolate to absurd forces. The integration itself always uses the true state.
+  float state_clip = std::numeric_limits<float>::infinity();
+  Integrator integrator = Integrator::kSemiImplicitEuler;
   Eigen::VectorXf z_ref;         // latent_dim
   MatrixRM latent_bank;          // N x latent_dim (N may be 0)
   // Group -> joint names of the skeleton the model was trained on (empty when unknown); motion

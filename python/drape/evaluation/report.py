@@ -1,0 +1,78 @@
+"""The markdown of docs/dynamics-evaluation.md, from evaluation.dynamics.evaluate()'s figures."""
+from __future__ import annotations
+
+from .dynamics import FULL, HELD, STATIC, _name
+
+
+def _num(x, digits=4):
+    return "diverged" if x is None or x != x or x == float("inf") else f"{x:.{digits}f}"
+
+
+def _table(header, rows):
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header), *("| " + " | ".join(r) + " |" for r in rows)]
+
+
+def markdown(results: dict, command: str, strip: str | None = None) -> str:
+    held = results["held_out"]
+    captures = [_name(r["capture"]) for r in held]
+    methods = results["methods"]
+    lines = ["# Latent dynamics evaluation", "",
+             f"Command: `{command}`. Model: `{results['model']}` ({results['provenance']}).", "",
+             "Every figure below comes from that one command. (a) is the model file; the others are trained by the "
+             f"command on the same training parts ({results['ablation_iterations']} iterations of the same curriculum; "
+             "the pose-window regressor by plain regression): (a') the same spring-damper model with the paper's "
+             "update instead of the implicit spring and damper, (c) a latent regressed from the last 10 frames of "
+             "pose features with no state, (d) direct prediction of z_t, (e) velocity prediction, (f) acceleration "
+             "without the spring and damper (models/ablations.py). (b) is z_ref at every frame; the last training "
+             "latent held is the harder constant baseline on captures that end where training ended.", ""]
+    lines += ["## Held-out motion", "",
+              "Free rollouts over each capture's held-out part (its last 30 %: a move unlike the training part's, "
+              "then a held pose), started from the true state there, against the extracted latents.", "",
+              "Latent MSE (lower is better):", ""]
+    constant = [STATIC, HELD]
+    order = [m for m in methods] + constant
+    lines += _table(["method", *captures, "mean"],
+                    [[m, *(_num(r["mse"][m]) for r in held),
+                      _num(sum(r["mse"][m] for r in held) / len(held))] for m in order])
+    lines += ["", "Jitter, the mean norm of the latent's second difference (the extracted latents' own is the "
+              "noise of whitened image features):", ""]
+    lines += _table(["method", *captures],
+                    [[m, *(_num(r["jitter"][m]) for r in held)] for m in methods + ["extracted"]])
+    settled = [r for r in held if "settling" in r]
+    if settled:
+        lines += ["", f"Settling: frames after the held pose begins until |z − z_ref| (5-frame mean) stays within "
+                  "10 % of the extracted latents' largest excursion there, of where it ends; the extracted latents' "
+                  "own figure is what the garment did.", ""]
+        lines += _table(["method", *(f"{_name(r['capture'])} ({r['settling']['hold_frames']} held)" for r in settled)],
+                        [[m, *("diverged" if r["settling"][m] is None else str(r["settling"][m]) for r in settled)]
+                         for m in methods + ["extracted"]])
+    if strip:
+        lines += ["", f"![nearest training frames]({strip})", "",
+                  "Frontal frames of the held-out part (top) and, for the latents each method rolled out, the "
+                  "training frame whose latent is nearest: what a decoder that had only seen training would show."]
+    lines += ["", "## Stability", "",
+              f"Max |z| over rollouts of {results['stability'][0]['frames']:,} frames on the captures' motions looped, "
+              "from z_ref; for the spring-damper models every combination of stiffness, damping and pose gains in "
+              "{0, 2, 4} (27 rollouts), the others at their only setting. With the spring gain at 0 nothing pulls z "
+              "back, so it drifts with the pose force by design; the last column leaves those out.", ""]
+    lines += _table(["method", "rollouts", "diverged", "max |z|", "max |z|, spring on"],
+                    [[r["method"], str(r["rollouts"]), str(r["diverged"]), f"{r['max_norm_z']:.3g}",
+                      f"{r['max_norm_z_spring_on']:.3g}"] for r in results["stability"]])
+    lines += ["", "## Cross-driving with CMU mocap", "",
+              "Each method driven from z_ref by the CMU clips (real mocap nobody here made), at the default gains: "
+              "max |z| / jitter.", ""]
+    lines += _table(["clip", "frames", *methods],
+                    [[_name(r["clip"]), str(r["frames"]),
+                      *("diverged" if r[m] is None else f"{r[m]['max_norm_z']:.1f} / {r[m]['jitter']:.3f}"
+                        for m in methods)] for r in results["cross_driving"]])
+    g = results["gains"]
+    yes = lambda a, b: "yes" if b < a else "no"
+    lines += ["", f"## Gains (paper §4.2), on {FULL}", ""]
+    lines += _table(["gain", "measure", "x0.5", "x2", "as the paper says?"], [
+        ["spring", "mean \\|z − z_ref\\|", f"{g['spring']['x0.5']:.3f}", f"{g['spring']['x2']:.3f}",
+         yes(g['spring']['x0.5'], g['spring']['x2'])],
+        ["damping", "mean \\|v\\|", f"{g['damping']['x0.5']:.4f}", f"{g['damping']['x2']:.4f}",
+         yes(g['damping']['x0.5'], g['damping']['x2'])],
+        ["pose", "frames to half the peak response", f"{g['pose']['x0.5']:.1f}", f"{g['pose']['x2']:.1f}",
+         yes(g['pose']['x0.5'], g['pose']['x2'])]])
+    return "\n".join(lines) + "\n"
