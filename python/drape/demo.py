@@ -123,9 +123,9 @@ def _plot(path: Path, result, distance: np.ndarray, trained: bool, model_name: s
         for i, (start, end, _) in enumerate(phases):
             ax.axvspan(start, end, color=f"C{i}", alpha=0.08)
         ax.grid(alpha=0.3)
-    for start, end, label in phases:
-        bottom.text((start + end) / 2, 0.97, label, transform=bottom.get_xaxis_transform(), ha="center", va="top",
-                    fontsize=8)
+    for i, (start, _, label) in enumerate(phases):  # at each phase's start, staggered: phases overlap
+        bottom.text(start + 0.1, 0.05 + 0.09 * (i % 2), label, transform=bottom.get_xaxis_transform(), ha="left",
+                    va="bottom", fontsize=8)
     title = f"Latent rollout of {model_name} over walk, turn, stop, turn back"
     if not trained:
         title += "\nUNTRAINED MODEL: random force networks, the motion is not learned"

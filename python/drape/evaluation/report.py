@@ -27,7 +27,9 @@ def markdown(results: dict, command: str, strip: str | None = None) -> str:
              "latent held is the harder constant baseline on captures that end where training ended.", ""]
     lines += ["## Held-out motion", "",
               "Free rollouts over each capture's held-out part (its last 30 %: a move unlike the training part's, "
-              "then a held pose), started from the true state there, against the extracted latents.", "",
+              "then a held pose), started from the true state there, against the extracted latents. Part of every "
+              "error no method can remove: the frontal view sees which way the character faces, which the pose "
+              "features leave out by design (they must not depend on it), so mid-turn frames are a guess for all.", "",
               "Latent MSE (lower is better):", ""]
     constant = [STATIC, HELD]
     order = [m for m in methods] + constant

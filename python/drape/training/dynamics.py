@@ -1,15 +1,15 @@
 """Training the latent dynamics model on captures (supplement, "Dynamics training strategy"):
 MSE in the standardized latent space over multi-step rollouts, with a curriculum that lengthens
 the rollout from 4 to 50 steps while the teacher-forcing probability falls from 0.9 to 0.02;
-Adam. Each capture's first part trains, the rest is held out (in Drape's default motions mostly
-the settling after the motion stops).
+Adam. Each capture's first part trains, the rest is held out (Drape's default motions end
+with a move unlike the training part's, then a held pose).
 
 Whitened PCA latents are smooth in their leading dimensions and close to white noise in the
-trailing ones (the per-frame variation whitening amplifies). A few free rollouts of a batch can
-then leave float range early in training; such batches are skipped and counted rather than
-learned from. On the default captures (three motions, 675 training frames, 300 iterations) the
-trained model's held-out latent MSE is below the static z_ref's on every capture
-(docs/dynamics-evaluation.md, with the harder baseline of the last training latent held).
+trailing ones (the per-frame variation whitening amplifies). A free rollout of a batch may
+still leave float range early in training; such batches are skipped and counted rather than
+learned from. On the default captures (three motions, 780 training frames, 300 iterations) the
+trained model's held-out latent MSE is below the static z_ref's and the pose-window
+regressor's on every capture (docs/dynamics-evaluation.md).
 """
 from __future__ import annotations
 
