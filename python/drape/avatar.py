@@ -164,6 +164,8 @@ class AvatarModel:
             skeleton = (f"{sum(map(len, own.values()))} joints of its skeleton in 14 groups" if own
                         else "none stored (name presets)")
             lines += [f"dynamics         d_z={d.latent_dim}, pose features=96, {d.frame_rate:g} fps, latent bank of {d.bank_size}",
+                      f"update           {d.core.integrator}" + (f", networks see the state clamped to "
+                                                                  f"±{d.core.state_clip:g}" if d.core.state_clip < float("inf") else ""),
                       f"joint groups     {skeleton}",
                       *(f"  {name:<14} {' -> '.join(map(str, s))}" for name, s in sizes.items())]
         return "\n".join(lines)
