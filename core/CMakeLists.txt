@@ -16,6 +16,10 @@ add_library(drape_core STATIC
   src/io/rig_format.cpp
   src/io/rig_file.cpp
   src/io/file.cpp
+  src/render/project.cpp
+  src/render/tiles.cpp
+  src/render/rasterize.cpp
+  src/render/render.cpp
 )
 target_include_directories(drape_core PUBLIC include)
 target_link_libraries(drape_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json)

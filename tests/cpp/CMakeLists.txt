@@ -7,6 +7,7 @@ add_executable(drape_tests
   test_rollout.cpp
   test_avatar_file.cpp
   test_rig.cpp
+  test_splat.cpp
 )
 target_link_libraries(drape_tests PRIVATE drape_core GTest::gtest_main)
 target_link_libraries(drape_tests PRIVATE nlohmann_json::nlohmann_json)

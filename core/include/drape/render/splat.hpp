@@ -1,0 +1,68 @@
+#pragma once
+// 3D Gaussian splatting (paper Sec. 3.1, after 3DGS and gsplat): a pipeline of small stages,
+// project (EWA) -> bin into 16x16 tiles sorted by depth -> rasterize front to back.
+// Conventions (docs/ARCHITECTURE.md, "Splat renderer"):
+// - Camera: OpenCV pinhole, x right, y down, z forward; world_to_camera maps world points into
+//   it. Image coordinates put (0, 0) at the top-left corner of the top-left pixel, so pixel
+//   (i, j) is sampled at its centre (i + 0.5, j + 0.5).
+// - Rotations are unit quaternions (w, x, y, z); others are normalized, a zero one is an error.
+//   Scales are standard deviations along the rotated axes, > 0. Opacities lie in [0, 1].
+// - Colour: real spherical harmonics of degree 0-3 (3DGS's basis and signs), evaluated at the
+//   direction from the camera centre to the mean, plus 0.5, clamped at 0.
+// - Blending: alpha = min(0.99, opacity * exp(-d^T conic d / 2)); fragments with alpha < 1/255
+//   are skipped; a pixel stops before the fragment that would take its transmittance below 1e-4.
+#include <Eigen/Core>
+#include <cstddef>
+#include <vector>
+
+namespace drape {
+
+struct GaussianCloud {
+  int sh_degree = 0;              // 0..3: (sh_degree + 1)^2 coefficients per colour channel
+  std::vector<float> means;       // N x 3, world
+  std::vector<float> rotations;   // N x 4, (w, x, y, z)
+  std::vector<float> scales;      // N x 3
+  std::vector<float> opacities;   // N
+  std::vector<float> sh;          // N x coefficients x 3 (RGB innermost)
+
+  std::size_t size() const { return opacities.size(); }
+  int coefficients() const { return (sh_degree + 1) * (sh_degree + 1); }
+};
+
+struct PinholeCamera {
+  double fx = 0, fy = 0, cx = 0, cy = 0;
+  Eigen::Matrix4d world_to_camera = Eigen::Matrix4d::Identity();
+  int width = 0, height = 0;
+  double near = 0.01;  // metres; Gaussians whose centre is nearer are culled
+};
+
+struct RenderOptions {
+  Eigen::Vector3f background = Eigen::Vector3f::Zero();
+  // 3DGS's 0.3-pixel dilation alone, or (antialiased) with the opacity scaled by
+  // sqrt(det(cov) / det(cov + 0.3 I)) so that small Gaussians do not grow brighter (Mip-Splatting).
+  bool antialiased = false;
+  // Per-pixel depth (z in camera space, metres; row-major height x width) of scene meshes, or
+  // empty: fragments behind it are hidden.
+  std::vector<float> occluder_depth;
+  int threads = 0;  // 0: all hardware threads
+  std::size_t memory_limit = std::size_t(8) << 30;  // bytes of working memory; beyond it, an error
+};
+
+struct RenderImage {
+  int width = 0, height = 0;
+  std::vector<float> rgb;           // height x width x 3
+  std::vector<float> alpha;         // height x width: 1 - final transmittance
+  std::vector<float> depth;         // expected depth: sum(w z) / sum(w) where alpha > 0, else 0
+  std::vector<float> median_depth;  // z of the fragment where transmittance falls past 0.5, else +inf
+  std::size_t visible = 0;          // Gaussians that reached the image
+  std::size_t intersections = 0;    // (Gaussian, tile) pairs rasterized
+  std::size_t memory_bytes = 0;     // working memory the render used
+};
+
+// Throws drape::Error naming the first bad input (non-finite values, non-positive scales, zero
+// quaternions, opacities outside [0, 1], wrong sizes, a camera or image that makes no sense,
+// more working memory than options.memory_limit).
+RenderImage render_gaussians(const GaussianCloud& gaussians, const PinholeCamera& camera,
+                             const RenderOptions& options = {});
+
+}  // namespace drape

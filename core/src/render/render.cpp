@@ -1,0 +1,97 @@
+// render_gaussians: checks the inputs, then runs project -> bin_tiles -> rasterize.
+#include <Eigen/LU>
+#include <cmath>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include "drape/error.hpp"
+#include "stages.hpp"
+
+namespace drape {
+namespace {
+
+std::string index_of(std::size_t i) { return "Gaussian " + std::to_string(i); }
+
+void check_gaussians(const GaussianCloud& g) {
+  const std::size_t n = g.size();
+  if (g.sh_degree < 0 || g.sh_degree > 3) throw Error("SH degree must be 0 to 3, not " + std::to_string(g.sh_degree));
+  if (g.means.size() != 3 * n || g.rotations.size() != 4 * n || g.scales.size() != 3 * n ||
+      g.sh.size() != std::size_t(g.coefficients()) * 3 * n)
+    throw Error("Gaussian arrays disagree on the count: " + std::to_string(n) + " opacities, " +
+                std::to_string(g.means.size() / 3) + " means, " + std::to_string(g.rotations.size() / 4) +
+                " rotations, " + std::to_string(g.scales.size() / 3) + " scales, SH for " +
+                std::to_string(g.sh.size() / (std::size_t(g.coefficients()) * 3)));
+  if (n > (std::size_t(1) << 31)) throw Error("more than 2^31 Gaussians");
+  for (std::size_t i = 0; i < n; ++i) {
+    for (int k = 0; k < 3; ++k) {
+      if (!std::isfinite(g.means[3 * i + k])) throw Error(index_of(i) + ": its mean is not finite");
+      const float s = g.scales[3 * i + k];
+      if (!(s > 0) || !std::isfinite(s)) throw Error(index_of(i) + ": its scales must be finite and positive");
+    }
+    float q2 = 0;
+    for (int k = 0; k < 4; ++k) {
+      const float q = g.rotations[4 * i + k];
+      if (!std::isfinite(q)) throw Error(index_of(i) + ": its rotation is not finite");
+      q2 += q * q;
+    }
+    if (!(q2 > 1e-12f)) throw Error(index_of(i) + ": its rotation quaternion is zero");
+    const float o = g.opacities[i];
+    if (!(o >= 0 && o <= 1)) throw Error(index_of(i) + ": its opacity must lie in [0, 1]");
+  }
+  for (std::size_t k = 0; k < g.sh.size(); ++k)
+    if (!std::isfinite(g.sh[k])) throw Error(index_of(k / (std::size_t(g.coefficients()) * 3)) + ": its SH coefficients are not finite");
+}
+
+void check_camera(const PinholeCamera& c, const RenderOptions& o) {
+  if (c.width < 1 || c.height < 1 || c.width > 16384 || c.height > 16384)
+    throw Error("image size " + std::to_string(c.width) + " x " + std::to_string(c.height) + " is outside 1 to 16384");
+  for (double v : {c.fx, c.fy})
+    if (!(v > 0) || !std::isfinite(v)) throw Error("camera focal lengths must be finite and positive");
+  if (!std::isfinite(c.cx) || !std::isfinite(c.cy)) throw Error("camera principal point is not finite");
+  if (!(c.near > 0) || !std::isfinite(c.near)) throw Error("camera near plane must be finite and positive");
+  if (!c.world_to_camera.allFinite()) throw Error("world_to_camera is not finite");
+  const Eigen::Matrix3d R = c.world_to_camera.topLeftCorner<3, 3>();
+  if ((R * R.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-4 || R.determinant() < 0 ||
+      (c.world_to_camera.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-9)
+    throw Error("world_to_camera must be a rigid transform (a rotation and a translation)");
+  if (!o.background.allFinite()) throw Error("background colour is not finite");
+  if (!o.occluder_depth.empty()) {
+    if (o.occluder_depth.size() != std::size_t(c.width) * c.height)
+      throw Error("occluder depth must have height x width = " + std::to_string(std::size_t(c.width) * c.height) +
+                  " values, not " + std::to_string(o.occluder_depth.size()));
+    for (float d : o.occluder_depth)
+      if (std::isnan(d)) throw Error("occluder depth holds NaN (use +inf where nothing occludes)");
+  }
+}
+
+}  // namespace
+
+RenderImage render_gaussians(const GaussianCloud& gaussians, const PinholeCamera& camera, const RenderOptions& options) {
+  check_gaussians(gaussians);
+  check_camera(camera, options);
+  const int threads = options.threads > 0 ? options.threads : int(std::max(1u, std::thread::hardware_concurrency()));
+  const std::size_t n = gaussians.size(), pixels = std::size_t(camera.width) * camera.height;
+  // Projected Gaussians (10 floats, a radius, a depth-order index) and the six output channels.
+  const std::size_t fixed = n * (11 * sizeof(float) + sizeof(std::uint32_t)) + pixels * 6 * sizeof(float);
+  if (fixed > options.memory_limit)
+    throw Error("rendering " + std::to_string(n) + " Gaussians at " + std::to_string(camera.width) + " x " +
+                std::to_string(camera.height) + " needs " + std::to_string(fixed >> 20) +
+                " MiB of working memory, more than the limit of " + std::to_string(options.memory_limit >> 20) + " MiB");
+  const splat::Projected projected = splat::project(gaussians, camera, options.antialiased, threads);
+  const splat::TileBins bins = splat::bin_tiles(projected, camera.width, camera.height, options.memory_limit - fixed);
+  RenderImage out;
+  out.width = camera.width;
+  out.height = camera.height;
+  out.rgb.assign(3 * pixels, 0.0f);
+  out.alpha.assign(pixels, 0.0f);
+  out.depth.assign(pixels, 0.0f);
+  out.median_depth.assign(pixels, 0.0f);
+  splat::rasterize(projected, bins, camera, options, threads, out);
+  out.visible = projected.visible;
+  out.intersections = bins.ids.size();
+  out.memory_bytes = fixed + (bins.ids.size() + bins.offsets.size()) * sizeof(std::uint32_t);
+  return out;
+}
+
+}  // namespace drape

@@ -1,0 +1,54 @@
+#pragma once
+// The renderer's stages (splat.hpp), each in its own file, and what passes between them.
+#include <cstdint>
+#include <vector>
+
+#include "drape/render/splat.hpp"
+
+namespace drape::splat {
+
+constexpr int kTile = 16;
+constexpr float kMinAlpha = 1.0f / 255.0f;
+constexpr float kMaxAlpha = 0.99f;
+constexpr float kMinTransmittance = 1e-4f;
+constexpr float kDilation = 0.3f;  // pixels^2 added to the projected covariance's diagonal
+
+// One Gaussian on the image (project.cpp); radius 0 means culled.
+struct Projected {
+  std::vector<float> x, y, depth;           // pixel-space mean, camera z
+  std::vector<float> conic_a, conic_b, conic_c;  // inverse 2D covariance [a b; b c]
+  std::vector<float> opacity;               // after the anti-aliasing compensation
+  std::vector<float> rgb;                   // N x 3
+  std::vector<int> radius;                  // pixels
+  std::size_t visible = 0;
+};
+
+Projected project(const GaussianCloud& g, const PinholeCamera& camera, bool antialiased, int threads);
+
+// Gaussians per tile, each tile's list front to back (tiles.cpp).
+struct TileBins {
+  int tiles_x = 0, tiles_y = 0;
+  std::vector<std::uint32_t> offsets;  // tiles + 1: tile t holds ids[offsets[t], offsets[t + 1])
+  std::vector<std::uint32_t> ids;
+};
+
+// Counts the (Gaussian, tile) pairs first, so the working memory is known before it is taken.
+TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory_left);
+
+// The tile rectangle [x0, x1) x [y0, y1) a projected Gaussian touches.
+struct TileRect {
+  int x0, y0, x1, y1;
+};
+TileRect tile_rect(float x, float y, int radius, int tiles_x, int tiles_y);
+
+void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& camera, const RenderOptions& options,
+               int threads, RenderImage& out);
+
+// Runs fn(i) for i in [0, count) on `threads` threads (dynamic scheduling); rethrows the
+// first exception after every thread has joined.
+template <class Fn>
+void parallel_for(std::size_t count, int threads, Fn&& fn);
+
+}  // namespace drape::splat
+
+#include "parallel.hpp"

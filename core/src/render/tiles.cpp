@@ -1,0 +1,56 @@
+// Stage 2: which 16x16 tiles each Gaussian touches, with every tile's list sorted front to back.
+// Gaussians are sorted by depth once and then dealt into their tiles in that order (a counting
+// sort by tile), which leaves each tile's list in depth order without sorting (tile, depth) keys.
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <string>
+
+#include "drape/error.hpp"
+#include "stages.hpp"
+
+namespace drape::splat {
+
+TileRect tile_rect(float x, float y, int radius, int tiles_x, int tiles_y) {
+  // Pixel i is sampled at i + 0.5: it is in reach when |i + 0.5 - x| <= radius.
+  const auto lo = [](float c, int r, int n) { return std::clamp(int(std::floor((c - r - 0.5f) / kTile)), 0, n); };
+  const auto hi = [](float c, int r, int n) { return std::clamp(int(std::floor((c + r - 0.5f) / kTile)) + 1, 0, n); };
+  return {lo(x, radius, tiles_x), lo(y, radius, tiles_y), hi(x, radius, tiles_x), hi(y, radius, tiles_y)};
+}
+
+TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory_left) {
+  TileBins bins;
+  bins.tiles_x = (width + kTile - 1) / kTile;
+  bins.tiles_y = (height + kTile - 1) / kTile;
+  const std::size_t tiles = std::size_t(bins.tiles_x) * bins.tiles_y;
+  std::vector<std::uint32_t> order;
+  order.reserve(p.visible);
+  for (std::size_t i = 0; i < p.radius.size(); ++i)
+    if (p.radius[i] > 0) order.push_back(std::uint32_t(i));
+  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+    return p.depth[a] < p.depth[b] || (p.depth[a] == p.depth[b] && a < b);
+  });
+  std::vector<std::size_t> counts(tiles + 1, 0);
+  for (std::uint32_t i : order) {
+    const TileRect r = tile_rect(p.x[i], p.y[i], p.radius[i], bins.tiles_x, bins.tiles_y);
+    for (int ty = r.y0; ty < r.y1; ++ty)
+      for (int tx = r.x0; tx < r.x1; ++tx) ++counts[std::size_t(ty) * bins.tiles_x + tx];
+  }
+  const std::size_t total = std::accumulate(counts.begin(), counts.end(), std::size_t(0));
+  if (total > 0xFFFFFFFFu || total * sizeof(std::uint32_t) > memory_left)
+    throw Error("the Gaussians cover " + std::to_string(total) + " tile slots, " +
+                std::to_string(total * sizeof(std::uint32_t) >> 20) +
+                " MiB beyond the working-memory limit; raise it, or render fewer or smaller Gaussians");
+  bins.offsets.assign(tiles + 1, 0);
+  for (std::size_t t = 0; t < tiles; ++t) bins.offsets[t + 1] = bins.offsets[t] + std::uint32_t(counts[t]);
+  bins.ids.resize(total);
+  std::vector<std::uint32_t> cursor(bins.offsets.begin(), bins.offsets.end() - 1);
+  for (std::uint32_t i : order) {
+    const TileRect r = tile_rect(p.x[i], p.y[i], p.radius[i], bins.tiles_x, bins.tiles_y);
+    for (int ty = r.y0; ty < r.y1; ++ty)
+      for (int tx = r.x0; tx < r.x1; ++tx) bins.ids[cursor[std::size_t(ty) * bins.tiles_x + tx]++] = i;
+  }
+  return bins;
+}
+
+}  // namespace drape::splat
