@@ -19,6 +19,8 @@ add_library(drape_core STATIC
   src/render/project.cpp
   src/render/tiles.cpp
   src/render/rasterize.cpp
+  src/render/rasterize_backward.cpp
+  src/render/project_backward.cpp
   src/render/render.cpp
 )
 target_include_directories(drape_core PUBLIC include)

@@ -302,3 +302,87 @@ TEST(Splat, DegenerateScenesGiveDefinedImages) {
   for (float a : img.alpha) ASSERT_TRUE(a > 0.5f && a <= 0.7f + 1e-6f);
   for (float v : img.rgb) ASSERT_TRUE(std::isfinite(v));
 }
+
+namespace {
+
+// L = sum of fixed random weights times each output channel.
+struct Loss {
+  std::vector<float> w_rgb, w_alpha, w_depth;
+  explicit Loss(const PinholeCamera& c, unsigned seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(-1, 1);
+    const std::size_t n = std::size_t(c.width) * c.height;
+    for (std::size_t i = 0; i < 3 * n; ++i) w_rgb.push_back(u(rng));
+    for (std::size_t i = 0; i < n; ++i) w_alpha.push_back(u(rng));
+    for (std::size_t i = 0; i < n; ++i) w_depth.push_back(0.3f * u(rng));
+  }
+  double operator()(const RenderImage& img) const {
+    double l = 0;
+    for (std::size_t i = 0; i < img.rgb.size(); ++i) l += double(w_rgb[i]) * img.rgb[i];
+    for (std::size_t i = 0; i < img.alpha.size(); ++i)
+      l += double(w_alpha[i]) * img.alpha[i] + double(w_depth[i]) * img.depth[i];
+    return l;
+  }
+};
+
+}  // namespace
+
+TEST(SplatBackward, MatchesFiniteDifferences) {
+  // The forward pass is discontinuous where a fragment's alpha crosses 1/255 (it is skipped
+  // below), and where depth order swaps. So the scene keeps every 1/255 contour outside a
+  // small image (wide Gaussians near the axis), depths apart, and opacities low enough that no
+  // pixel stops early: there, the render is smooth and finite differences are exact.
+  for (bool aa : {false, true}) {
+    GaussianCloud g = random_scene(6, 2, 3);
+    for (std::size_t i = 0; i < g.size(); ++i) {
+      g.means[3 * i] *= 0.15f;
+      g.means[3 * i + 1] *= 0.15f;
+      g.means[3 * i + 2] = 0.5f * float(i) - 1.0f;
+      g.opacities[i] = 0.1f + 0.5f * g.opacities[i];
+      for (int k = 0; k < 3; ++k) g.scales[3 * i + k] = 0.6f + 2 * g.scales[3 * i + k];
+    }
+    PinholeCamera c = camera(24, 20);
+    c.world_to_camera = Eigen::Matrix4d::Identity();
+    c.world_to_camera(2, 3) = 4;
+    RenderOptions o;
+    o.antialiased = aa;
+    o.background = {0.2f, 0.1f, 0.4f};
+    const Loss loss(c, 9);
+    const GaussianGradients grad = render_gaussians_backward(g, c, o, loss.w_rgb, loss.w_alpha, loss.w_depth);
+    EXPECT_GT(grad.memory_bytes, 0u);
+    int checked = 0, bad = 0;
+    const auto check = [&](std::vector<float>& param, const std::vector<float>& analytic, const char* name, float eps) {
+      for (std::size_t k = 0; k < param.size(); ++k) {
+        const float keep = param[k];
+        param[k] = keep + eps;
+        const double up = loss(render_gaussians(g, c, o));
+        param[k] = keep - eps;
+        const double down = loss(render_gaussians(g, c, o));
+        param[k] = keep;
+        const double fd = (up - down) / (2 * eps);
+        ++checked;
+        if (std::abs(fd - analytic[k]) > 0.03 * std::max(std::abs(fd), 1.0)) {
+          ++bad;
+          ADD_FAILURE() << name << "[" << k << "]: finite difference " << fd << ", backward " << analytic[k];
+        }
+      }
+    };
+    check(g.means, grad.means, "means", 1e-3f);
+    check(g.rotations, grad.rotations, "rotations", 1e-3f);
+    check(g.scales, grad.scales, "scales", 1e-4f);
+    check(g.opacities, grad.opacities, "opacities", 1e-3f);
+    check(g.sh, grad.sh, "sh", 1e-3f);
+    EXPECT_EQ(bad, 0) << "of " << checked;
+  }
+}
+
+TEST(SplatBackward, ZeroImageGradientsGiveZeroAndBadOnesAreRefused) {
+  const GaussianCloud g = random_scene(10, 0, 2);
+  const PinholeCamera c = camera();
+  const GaussianGradients none = render_gaussians_backward(g, c, {}, {}, {}, {});
+  for (float v : none.means) EXPECT_EQ(v, 0.0f);
+  EXPECT_THROW(render_gaussians_backward(g, c, {}, std::vector<float>(5), {}, {}), Error);
+  std::vector<float> nan(std::size_t(c.width) * c.height, 0.0f);
+  nan[7] = std::nanf("");
+  EXPECT_THROW(render_gaussians_backward(g, c, {}, {}, nan, {}), Error);
+}

@@ -8,15 +8,16 @@
 
 namespace drape::splat {
 
+// fn(i, worker): worker in [0, threads) says which thread runs it (for per-thread buffers).
 template <class Fn>
 void parallel_for(std::size_t count, int threads, Fn&& fn) {
   const int workers = int(std::clamp<std::size_t>(count, 1, std::size_t(std::max(1, threads))));
   std::atomic<std::size_t> next{0};
   std::exception_ptr failure;
   std::mutex lock;
-  const auto work = [&] {
+  const auto work = [&](int worker) {
     try {
-      for (std::size_t i; (i = next.fetch_add(1, std::memory_order_relaxed)) < count;) fn(i);
+      for (std::size_t i; (i = next.fetch_add(1, std::memory_order_relaxed)) < count;) fn(i, worker);
     } catch (...) {
       const std::lock_guard<std::mutex> guard(lock);
       if (!failure) failure = std::current_exception();
@@ -24,8 +25,8 @@ void parallel_for(std::size_t count, int threads, Fn&& fn) {
     }
   };
   std::vector<std::thread> pool;
-  for (int w = 1; w < workers; ++w) pool.emplace_back(work);
-  work();
+  for (int w = 1; w < workers; ++w) pool.emplace_back(work, w);
+  work(0);
   for (auto& t : pool) t.join();
   if (failure) std::rethrow_exception(failure);
 }

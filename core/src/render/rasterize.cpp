@@ -17,15 +17,16 @@ using Mask = Eigen::Array<bool, kPixels, 1>;
 }  // namespace
 
 void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& cam, const RenderOptions& options,
-               int threads, RenderImage& out) {
+               int threads, RenderImage& out, Trace* trace) {
   const int W = cam.width, H = cam.height;
   const bool occluded = !options.occluder_depth.empty();
   const std::size_t tiles = std::size_t(bins.tiles_x) * bins.tiles_y;
-  parallel_for(tiles, threads, [&](std::size_t tile) {
+  parallel_for(tiles, threads, [&](std::size_t tile, int) {
     const int x0 = int(tile % bins.tiles_x) * kTile, y0 = int(tile / bins.tiles_x) * kTile;
     Lanes px, py, T = Lanes::Ones(), r = Lanes::Zero(), g = Lanes::Zero(), b = Lanes::Zero(), d = Lanes::Zero();
     Lanes median = Lanes::Constant(std::numeric_limits<float>::infinity());
     Lanes occluder = Lanes::Constant(std::numeric_limits<float>::infinity());
+    Eigen::Array<std::uint32_t, kPixels, 1> end = Eigen::Array<std::uint32_t, kPixels, 1>::Constant(bins.offsets[tile]);
     Mask active;
     for (int k = 0; k < kPixels; ++k) {
       const int x = x0 + k % kTile, y = y0 + k / kTile;
@@ -51,6 +52,7 @@ void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& ca
       d += w * p.depth[i];
       median = (take && (T > 0.5f) && (next <= 0.5f)).select(p.depth[i], median);
       T = take.select(next, T);
+      end = take.select(j + 1, end);
       active = active && !stop;
       if ((j & 15) == 15 && !active.any()) break;
     }
@@ -64,6 +66,10 @@ void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& ca
       out.alpha[at] = 1.0f - T[k];
       out.depth[at] = T[k] < 1.0f ? d[k] / (1.0f - T[k]) : 0.0f;
       out.median_depth[at] = median[k];
+      if (trace) {
+        trace->transmittance[at] = T[k];
+        trace->end[at] = end[k];
+      }
     }
   });
 }

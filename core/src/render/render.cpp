@@ -67,30 +67,83 @@ void check_camera(const PinholeCamera& c, const RenderOptions& o) {
 
 }  // namespace
 
-RenderImage render_gaussians(const GaussianCloud& gaussians, const PinholeCamera& camera, const RenderOptions& options) {
+namespace {
+
+struct Prepared {
+  int threads;
+  std::size_t fixed;
+  splat::Projected projected;
+  splat::TileBins bins;
+  RenderImage image;
+};
+
+Prepared prepare(const GaussianCloud& gaussians, const PinholeCamera& camera, const RenderOptions& options,
+                 std::size_t extra_per_gaussian) {
   check_gaussians(gaussians);
   check_camera(camera, options);
   const int threads = options.threads > 0 ? options.threads : int(std::max(1u, std::thread::hardware_concurrency()));
   const std::size_t n = gaussians.size(), pixels = std::size_t(camera.width) * camera.height;
-  // Projected Gaussians (10 floats, a radius, a depth-order index) and the six output channels.
-  const std::size_t fixed = n * (11 * sizeof(float) + sizeof(std::uint32_t)) + pixels * 6 * sizeof(float);
+  // Projected Gaussians (10 floats, a radius, a depth-order index), the six output channels,
+  // and what the caller adds per Gaussian.
+  const std::size_t fixed = n * (11 * sizeof(float) + sizeof(std::uint32_t) + extra_per_gaussian) +
+                            pixels * 8 * sizeof(float);
   if (fixed > options.memory_limit)
     throw Error("rendering " + std::to_string(n) + " Gaussians at " + std::to_string(camera.width) + " x " +
                 std::to_string(camera.height) + " needs " + std::to_string(fixed >> 20) +
                 " MiB of working memory, more than the limit of " + std::to_string(options.memory_limit >> 20) + " MiB");
-  const splat::Projected projected = splat::project(gaussians, camera, options.antialiased, threads);
-  const splat::TileBins bins = splat::bin_tiles(projected, camera.width, camera.height, options.memory_limit - fixed);
-  RenderImage out;
+  Prepared p{threads, fixed, splat::project(gaussians, camera, options.antialiased, threads), {}, {}};
+  p.bins = splat::bin_tiles(p.projected, camera.width, camera.height, options.memory_limit - fixed);
+  RenderImage& out = p.image;
   out.width = camera.width;
   out.height = camera.height;
   out.rgb.assign(3 * pixels, 0.0f);
   out.alpha.assign(pixels, 0.0f);
   out.depth.assign(pixels, 0.0f);
   out.median_depth.assign(pixels, 0.0f);
-  splat::rasterize(projected, bins, camera, options, threads, out);
-  out.visible = projected.visible;
-  out.intersections = bins.ids.size();
-  out.memory_bytes = fixed + (bins.ids.size() + bins.offsets.size()) * sizeof(std::uint32_t);
+  out.visible = p.projected.visible;
+  out.intersections = p.bins.ids.size();
+  out.memory_bytes = fixed + (p.bins.ids.size() + p.bins.offsets.size()) * sizeof(std::uint32_t);
+  return p;
+}
+
+void check_image_gradient(const std::vector<float>& g, std::size_t size, const char* name) {
+  if (!g.empty() && g.size() != size)
+    throw Error(std::string("the gradient of ") + name + " must have " + std::to_string(size) + " values, not " +
+                std::to_string(g.size()));
+  for (float v : g)
+    if (!std::isfinite(v)) throw Error(std::string("the gradient of ") + name + " is not finite");
+}
+
+}  // namespace
+
+RenderImage render_gaussians(const GaussianCloud& gaussians, const PinholeCamera& camera, const RenderOptions& options) {
+  Prepared p = prepare(gaussians, camera, options, 0);
+  splat::rasterize(p.projected, p.bins, camera, options, p.threads, p.image);
+  return std::move(p.image);
+}
+
+GaussianGradients render_gaussians_backward(const GaussianCloud& gaussians, const PinholeCamera& camera,
+                                            const RenderOptions& options, const std::vector<float>& d_rgb,
+                                            const std::vector<float>& d_alpha, const std::vector<float>& d_depth) {
+  const std::size_t pixels = std::size_t(std::max(0, camera.width)) * std::max(0, camera.height);
+  check_image_gradient(d_rgb, 3 * pixels, "rgb");
+  check_image_gradient(d_alpha, pixels, "alpha");
+  check_image_gradient(d_depth, pixels, "depth");
+  // Per thread, the projected gradients; once, the Gaussians' own.
+  const int threads = options.threads > 0 ? options.threads : int(std::max(1u, std::thread::hardware_concurrency()));
+  const std::size_t extra = sizeof(float) * (std::size_t(threads) * splat::kProjectedGrads + 11 +
+                                             3 * std::size_t(gaussians.coefficients()));
+  Prepared p = prepare(gaussians, camera, options, extra);
+  splat::Trace trace{std::vector<float>(pixels), std::vector<std::uint32_t>(pixels)};
+  splat::rasterize(p.projected, p.bins, camera, options, p.threads, p.image, &trace);
+  GaussianGradients out;
+  std::size_t buffers = 0;
+  const std::vector<float> projected_grads = splat::rasterize_backward(
+      p.projected, p.bins, camera, options, p.threads, p.image, trace, d_rgb.empty() ? nullptr : d_rgb.data(),
+      d_alpha.empty() ? nullptr : d_alpha.data(), d_depth.empty() ? nullptr : d_depth.data(), buffers);
+  splat::project_backward(gaussians, camera, options.antialiased, p.projected, projected_grads, p.threads, out);
+  out.memory_bytes = p.image.memory_bytes + buffers + pixels * 2 * sizeof(float) +
+                     sizeof(float) * (gaussians.size() * 11 + gaussians.sh.size());
   return out;
 }
 

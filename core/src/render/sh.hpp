@@ -4,17 +4,18 @@
 
 namespace drape::splat {
 
-// The basis at unit direction d: `out` gets (degree + 1)^2 values.
-inline void sh_basis(int degree, const Eigen::Vector3f& d, float* out) {
-  const float x = d.x(), y = d.y(), z = d.z();
-  out[0] = 0.28209479177387814f;
+// The basis at unit direction d: `out` gets (degree + 1)^2 values (any scalar type).
+template <class S>
+void sh_basis(int degree, const S* d, S* out) {
+  const S &x = d[0], &y = d[1], &z = d[2];
+  out[0] = S(0.28209479177387814f);
   if (degree < 1) return;
   constexpr float c1 = 0.4886025119029199f;
   out[1] = -c1 * y;
   out[2] = c1 * z;
   out[3] = -c1 * x;
   if (degree < 2) return;
-  const float xx = x * x, yy = y * y, zz = z * z, xy = x * y, yz = y * z, xz = x * z;
+  const S xx = x * x, yy = y * y, zz = z * z, xy = x * y, yz = y * z, xz = x * z;
   out[4] = 1.0925484305920792f * xy;
   out[5] = -1.0925484305920792f * yz;
   out[6] = 0.31539156525252005f * (2.0f * zz - xx - yy);
@@ -28,16 +29,6 @@ inline void sh_basis(int degree, const Eigen::Vector3f& d, float* out) {
   out[13] = -0.4570457994644658f * x * (4.0f * zz - xx - yy);
   out[14] = 1.445305721320277f * z * (xx - yy);
   out[15] = -0.5900435899266435f * x * (xx - 3.0f * yy);
-}
-
-// sum_k basis_k * coefficients[k] (RGB per k), before the +0.5 offset.
-inline Eigen::Vector3f sh_colour(int degree, const float* coefficients, const Eigen::Vector3f& d) {
-  float basis[16];
-  sh_basis(degree, d, basis);
-  Eigen::Vector3f rgb = Eigen::Vector3f::Zero();
-  for (int k = 0; k < (degree + 1) * (degree + 1); ++k)
-    rgb += basis[k] * Eigen::Map<const Eigen::Vector3f>(coefficients + 3 * k);
-  return rgb;
 }
 
 }  // namespace drape::splat

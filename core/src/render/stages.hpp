@@ -41,11 +41,28 @@ struct TileRect {
 };
 TileRect tile_rect(float x, float y, int radius, int tiles_x, int tiles_y);
 
-void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& camera, const RenderOptions& options,
-               int threads, RenderImage& out);
+// What the backward pass needs of the forward one, per pixel.
+struct Trace {
+  std::vector<float> transmittance;   // final T
+  std::vector<std::uint32_t> end;     // one past the last fragment that contributed, in the tile's list
+};
 
-// Runs fn(i) for i in [0, count) on `threads` threads (dynamic scheduling); rethrows the
-// first exception after every thread has joined.
+void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& camera, const RenderOptions& options,
+               int threads, RenderImage& out, Trace* trace = nullptr);
+
+// Per projected Gaussian, dL/d(x, y, conic a, b, c, opacity, r, g, b, depth).
+constexpr int kProjectedGrads = 10;
+std::vector<float> rasterize_backward(const Projected& p, const TileBins& bins, const PinholeCamera& camera,
+                                      const RenderOptions& options, int threads, const RenderImage& forward,
+                                      const Trace& trace, const float* d_rgb, const float* d_alpha,
+                                      const float* d_depth, std::size_t& memory_bytes);
+
+// Chain rule through project_one (forward-mode dual numbers), into `out`.
+void project_backward(const GaussianCloud& g, const PinholeCamera& camera, bool antialiased, const Projected& p,
+                      const std::vector<float>& projected_grads, int threads, GaussianGradients& out);
+
+// Runs fn(i, worker) for i in [0, count) on `threads` threads (dynamic scheduling); rethrows
+// the first exception after every thread has joined.
 template <class Fn>
 void parallel_for(std::size_t count, int threads, Fn&& fn);
 

@@ -65,4 +65,18 @@ struct RenderImage {
 RenderImage render_gaussians(const GaussianCloud& gaussians, const PinholeCamera& camera,
                              const RenderOptions& options = {});
 
+struct GaussianGradients {
+  std::vector<float> means, rotations, scales, opacities, sh;  // shaped as GaussianCloud's
+  std::size_t memory_bytes = 0;  // working memory of the backward pass (per-thread buffers included)
+};
+
+// Gradients of a scalar loss through render_gaussians, from dL/d(rgb, alpha, expected depth)
+// (height x width x 3, height x width, height x width; an empty one counts as zero). The
+// median depth is piecewise constant and passes no gradient; nor do clamped alphas (0.99) or
+// colour channels (at 0). Rotations get the gradient of the quaternion as given (its norm
+// included). The forward pass is recomputed, so nothing needs keeping between the calls.
+GaussianGradients render_gaussians_backward(const GaussianCloud& gaussians, const PinholeCamera& camera,
+                                            const RenderOptions& options, const std::vector<float>& d_rgb,
+                                            const std::vector<float>& d_alpha, const std::vector<float>& d_depth);
+
 }  // namespace drape
