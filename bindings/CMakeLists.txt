@@ -5,6 +5,7 @@ pybind11_add_module(_core
   rig.cpp
   dynamics.cpp
   io.cpp
+  render.cpp
 )
 target_link_libraries(_core PRIVATE drape_core)
 # The module lands inside the Python package so `import drape` finds it from the source tree;

@@ -9,5 +9,6 @@ void bind_dynamics(pybind11::module_& m);
 void bind_io(pybind11::module_& m);
 void bind_rig(pybind11::module_& m);
 void bind_math(pybind11::module_& m);
+void bind_render(pybind11::module_& m);
 
 }  // namespace drape

@@ -15,4 +15,5 @@ PYBIND11_MODULE(_core, m) {
   drape::bind_rig(m);
   drape::bind_dynamics(m);
   drape::bind_io(m);
+  drape::bind_render(m);
 }

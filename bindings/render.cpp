@@ -1,0 +1,157 @@
+// Render: the splat renderer, forward and backward, numpy in and out.
+#include <pybind11/stl.h>
+
+#include <optional>
+
+#include "bindings.hpp"
+#include "convert.hpp"
+#include "drape/render/splat.hpp"
+
+namespace py = pybind11;
+
+namespace drape {
+namespace {
+
+std::vector<float> copy_of(const FloatArray& a) { return std::vector<float>(a.data(), a.data() + a.size()); }
+
+GaussianCloud cloud_of(const FloatArray& means, const FloatArray& rotations, const FloatArray& scales,
+                       const FloatArray& opacities, const FloatArray& sh) {
+  const long n = long(opacities.size());
+  check_shape(opacities, {n}, "opacities");
+  check_shape(means, {n, 3}, "means");
+  check_shape(rotations, {n, 4}, "rotations");
+  check_shape(scales, {n, 3}, "scales");
+  if (sh.ndim() != 3 || sh.shape(0) != n || sh.shape(2) != 3)
+    throw Error("sh must have shape (n, coefficients, 3), n the number of Gaussians");
+  GaussianCloud g;
+  const long k = long(sh.shape(1));
+  g.sh_degree = k == 1 ? 0 : k == 4 ? 1 : k == 9 ? 2 : k == 16 ? 3 : -1;
+  if (g.sh_degree < 0) throw Error("sh must hold 1, 4, 9 or 16 coefficients per channel (degree 0 to 3), not " +
+                                   std::to_string(k));
+  g.means = copy_of(means);
+  g.rotations = copy_of(rotations);
+  g.scales = copy_of(scales);
+  g.opacities = copy_of(opacities);
+  g.sh = copy_of(sh);
+  return g;
+}
+
+PinholeCamera camera_of(const DoubleArray& K, const DoubleArray& world_to_camera, int width, int height, double near) {
+  check_shape(K, {3, 3}, "K");
+  check_shape(world_to_camera, {4, 4}, "world_to_camera");
+  const double* k = K.data();
+  if (k[1] != 0 || k[3] != 0 || k[6] != 0 || k[7] != 0 || k[8] != 1)
+    throw Error("K must be a pinhole matrix [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (no skew)");
+  PinholeCamera c;
+  c.fx = k[0];
+  c.cx = k[2];
+  c.fy = k[4];
+  c.cy = k[5];
+  c.world_to_camera = Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(world_to_camera.data());
+  c.width = width;
+  c.height = height;
+  c.near = near;
+  return c;
+}
+
+RenderOptions options_of(std::array<float, 3> background, bool antialiased, const std::optional<FloatArray>& occluder,
+                         int threads, std::size_t memory_limit, int width, int height) {
+  RenderOptions o;
+  o.background = Eigen::Vector3f(background[0], background[1], background[2]);
+  o.antialiased = antialiased;
+  if (occluder) {
+    check_shape(*occluder, {height, width}, "occluder_depth");
+    o.occluder_depth = copy_of(*occluder);
+  }
+  o.threads = threads;
+  o.memory_limit = memory_limit;
+  return o;
+}
+
+py::array_t<float> image_array(const std::vector<float>& v, int height, int width, int channels) {
+  std::vector<py::ssize_t> shape{height, width};
+  if (channels > 1) shape.push_back(channels);
+  py::array_t<float> out(shape);
+  std::copy(v.begin(), v.end(), out.mutable_data());
+  return out;
+}
+
+py::array_t<float> shaped(const std::vector<float>& v, const py::array& like) {
+  py::array_t<float> out(std::vector<py::ssize_t>(like.shape(), like.shape() + like.ndim()));
+  std::copy(v.begin(), v.end(), out.mutable_data());
+  return out;
+}
+
+}  // namespace
+
+void bind_render(py::module_& m) {
+  m.def(
+      "render_gaussians",
+      [](const FloatArray& means, const FloatArray& rotations, const FloatArray& scales, const FloatArray& opacities,
+         const FloatArray& sh, const DoubleArray& K, const DoubleArray& world_to_camera, int width, int height,
+         double near, std::array<float, 3> background, bool antialiased, const std::optional<FloatArray>& occluder_depth,
+         int threads, std::size_t memory_limit) {
+        const GaussianCloud g = cloud_of(means, rotations, scales, opacities, sh);
+        const PinholeCamera c = camera_of(K, world_to_camera, width, height, near);
+        const RenderOptions o = options_of(background, antialiased, occluder_depth, threads, memory_limit, width, height);
+        RenderImage img;
+        {
+          py::gil_scoped_release release;
+          img = render_gaussians(g, c, o);
+        }
+        py::dict out;
+        out["rgb"] = image_array(img.rgb, height, width, 3);
+        out["alpha"] = image_array(img.alpha, height, width, 1);
+        out["depth"] = image_array(img.depth, height, width, 1);
+        out["median_depth"] = image_array(img.median_depth, height, width, 1);
+        out["visible"] = img.visible;
+        out["intersections"] = img.intersections;
+        out["memory_bytes"] = img.memory_bytes;
+        return out;
+      },
+      py::arg("means"), py::arg("rotations"), py::arg("scales"), py::arg("opacities"), py::arg("sh"), py::arg("K"),
+      py::arg("world_to_camera"), py::arg("width"), py::arg("height"), py::arg("near") = 0.01,
+      py::arg("background") = std::array<float, 3>{0, 0, 0}, py::arg("antialiased") = false,
+      py::arg("occluder_depth") = py::none(), py::arg("threads") = 0, py::arg("memory_limit") = std::size_t(8) << 30,
+      "Renders 3D Gaussians (core/include/drape/render/splat.hpp): a dict of rgb, alpha, depth, median_depth and stats.");
+  m.def(
+      "render_gaussians_backward",
+      [](const FloatArray& means, const FloatArray& rotations, const FloatArray& scales, const FloatArray& opacities,
+         const FloatArray& sh, const DoubleArray& K, const DoubleArray& world_to_camera, int width, int height,
+         double near, std::array<float, 3> background, bool antialiased, const std::optional<FloatArray>& occluder_depth,
+         int threads, std::size_t memory_limit, const std::optional<FloatArray>& grad_rgb,
+         const std::optional<FloatArray>& grad_alpha, const std::optional<FloatArray>& grad_depth) {
+        const GaussianCloud g = cloud_of(means, rotations, scales, opacities, sh);
+        const PinholeCamera c = camera_of(K, world_to_camera, width, height, near);
+        const RenderOptions o = options_of(background, antialiased, occluder_depth, threads, memory_limit, width, height);
+        const auto grad = [&](const std::optional<FloatArray>& a, std::vector<long> shape, const char* name) {
+          if (!a) return std::vector<float>();
+          check_shape(*a, shape, name);
+          return copy_of(*a);
+        };
+        const std::vector<float> d_rgb = grad(grad_rgb, {height, width, 3}, "grad_rgb"),
+                                 d_alpha = grad(grad_alpha, {height, width}, "grad_alpha"),
+                                 d_depth = grad(grad_depth, {height, width}, "grad_depth");
+        GaussianGradients r;
+        {
+          py::gil_scoped_release release;
+          r = render_gaussians_backward(g, c, o, d_rgb, d_alpha, d_depth);
+        }
+        py::dict out;
+        out["means"] = shaped(r.means, means);
+        out["rotations"] = shaped(r.rotations, rotations);
+        out["scales"] = shaped(r.scales, scales);
+        out["opacities"] = shaped(r.opacities, opacities);
+        out["sh"] = shaped(r.sh, sh);
+        out["memory_bytes"] = r.memory_bytes;
+        return out;
+      },
+      py::arg("means"), py::arg("rotations"), py::arg("scales"), py::arg("opacities"), py::arg("sh"), py::arg("K"),
+      py::arg("world_to_camera"), py::arg("width"), py::arg("height"), py::arg("near") = 0.01,
+      py::arg("background") = std::array<float, 3>{0, 0, 0}, py::arg("antialiased") = false,
+      py::arg("occluder_depth") = py::none(), py::arg("threads") = 0, py::arg("memory_limit") = std::size_t(8) << 30,
+      py::arg("grad_rgb") = py::none(), py::arg("grad_alpha") = py::none(), py::arg("grad_depth") = py::none(),
+      "Gradients of a loss through render_gaussians from its image gradients: a dict shaped as the inputs.");
+}
+
+}  // namespace drape

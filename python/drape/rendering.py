@@ -1,0 +1,62 @@
+"""Rendering 3D Gaussians with the core's splat renderer (core/include/drape/render/splat.hpp):
+numpy in and out, the GIL released while it runs. `models/splatting.py` wraps it for PyTorch.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core
+
+
+@dataclass
+class RenderedImage:
+    rgb: np.ndarray           # (height, width, 3) float32
+    alpha: np.ndarray         # (height, width): 1 - final transmittance
+    depth: np.ndarray         # (height, width): expected depth (camera z) where alpha > 0, else 0
+    median_depth: np.ndarray  # (height, width): where transmittance falls past 0.5, else inf
+    visible: int              # Gaussians that reached the image
+    intersections: int        # (Gaussian, tile) pairs rasterized
+    memory_bytes: int         # working memory used
+
+
+def _camera_args(camera) -> dict:
+    """Any object with K (3, 3), world_to_camera (4, 4), width and height: dataset.Camera, say."""
+    return {"K": np.asarray(camera.K, np.float64), "world_to_camera": np.asarray(camera.world_to_camera, np.float64),
+            "width": int(camera.width), "height": int(camera.height)}
+
+
+def _sh(sh) -> np.ndarray:
+    sh = np.asarray(sh, np.float32)
+    return sh[:, None, :] if sh.ndim == 2 else sh  # (n, 3) colours-as-DC are degree 0
+
+
+def render_gaussians(means, rotations, scales, opacities, sh, camera, *, background=(0.0, 0.0, 0.0),
+                     antialiased: bool = False, occluder_depth=None, near: float = 0.01, threads: int = 0,
+                     memory_limit: int = 8 << 30) -> RenderedImage:
+    """Renders N Gaussians: means (N, 3), rotations (N, 4) w-x-y-z, scales (N, 3) standard
+    deviations, opacities (N,), sh (N, 1|4|9|16, 3) real SH coefficients; `camera` in OpenCV
+    convention (docs/ARCHITECTURE.md, "Splat renderer"). `occluder_depth` (height, width) is the
+    camera z of scene meshes (inf where none): Gaussians behind it are hidden."""
+    out = _core.render_gaussians(
+        np.asarray(means, np.float32), np.asarray(rotations, np.float32), np.asarray(scales, np.float32),
+        np.asarray(opacities, np.float32).reshape(-1), _sh(sh), near=near, background=tuple(map(float, background)),
+        antialiased=antialiased, occluder_depth=None if occluder_depth is None else np.asarray(occluder_depth, np.float32),
+        threads=threads, memory_limit=memory_limit, **_camera_args(camera))
+    return RenderedImage(**out)
+
+
+def render_gaussians_backward(means, rotations, scales, opacities, sh, camera, *, grad_rgb=None, grad_alpha=None,
+                              grad_depth=None, background=(0.0, 0.0, 0.0), antialiased: bool = False,
+                              occluder_depth=None, near: float = 0.01, threads: int = 0,
+                              memory_limit: int = 8 << 30) -> dict:
+    """Gradients of a loss with respect to the Gaussians' parameters, from its gradients with
+    respect to the rendered rgb, alpha and expected depth (None: zero). Same arguments as
+    render_gaussians; returns means, rotations, scales, opacities and sh, shaped as given."""
+    f32 = lambda a: None if a is None else np.asarray(a, np.float32)
+    return _core.render_gaussians_backward(
+        f32(means), f32(rotations), f32(scales), f32(opacities).reshape(-1), _sh(sh), near=near,
+        background=tuple(map(float, background)), antialiased=antialiased, occluder_depth=f32(occluder_depth),
+        threads=threads, memory_limit=memory_limit, grad_rgb=f32(grad_rgb), grad_alpha=f32(grad_alpha),
+        grad_depth=f32(grad_depth), **_camera_args(camera))

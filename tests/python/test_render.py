@@ -1,0 +1,122 @@
+"""The core's splat renderer against the plain-PyTorch implementation of the same method, its
+gradients against autograd's, the autograd.Function the trainer uses, and bad input."""
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+import drape
+from drape import rendering
+from drape.models import splatting
+
+
+def camera(width=120, height=90, z=4.0):
+    w2c = np.eye(4)
+    w2c[:3, :3] = [[0.98, 0.0, -0.2], [0.0, 1.0, 0.0], [0.2, 0.0, 0.98]]
+    w2c[:3, :3] /= np.linalg.norm(w2c[:3, :3], axis=1, keepdims=True)
+    w2c[2, 3] = z
+    return SimpleNamespace(K=np.array([[100.0, 0, width / 2], [0, 100.0, height / 2], [0, 0, 1]]),
+                           world_to_camera=w2c, width=width, height=height)
+
+
+def scene(n=400, coefficients=9, seed=0):
+    rng = np.random.default_rng(seed)
+    return [a.astype(np.float32) for a in (rng.standard_normal((n, 3)) * 0.6, rng.standard_normal((n, 4)),
+                                           0.02 + 0.1 * rng.random((n, 3)), rng.random(n),
+                                           rng.standard_normal((n, coefficients, 3)) * 0.5)]
+
+
+SETTINGS = [dict(background=(0.1, 0.2, 0.3)), dict(antialiased=True), dict(occluder=True)]
+
+
+def _settings(s, cam):
+    s = dict(s)
+    if s.pop("occluder", False):
+        occ = np.full((cam.height, cam.width), np.inf, np.float32)
+        occ[:, : cam.width // 2] = 4.0
+        s["occluder_depth"] = occ
+    return s
+
+
+@pytest.mark.parametrize("coefficients", [1, 4, 9, 16])
+@pytest.mark.parametrize("setting", range(len(SETTINGS)))
+def test_the_core_matches_the_pytorch_implementation(coefficients, setting):
+    cam = camera()
+    args, s = scene(coefficients=coefficients, seed=coefficients), _settings(SETTINGS[setting], cam)
+    core = rendering.render_gaussians(*args, cam, **s)
+    rgb, alpha, depth, median = splatting.render_reference(*map(torch.from_numpy, args), cam, **s)
+    np.testing.assert_allclose(core.rgb, rgb.numpy(), atol=1e-4)
+    np.testing.assert_allclose(core.alpha, alpha.numpy(), atol=1e-4)
+    np.testing.assert_allclose(core.depth, depth.numpy(), rtol=1e-4, atol=1e-4)
+    with np.errstate(invalid="ignore"):  # inf - inf where neither has a median
+        same = (core.median_depth == median.numpy()) | (np.abs(core.median_depth - median.numpy()) < 1e-4)
+    assert same.mean() > 0.999
+    assert core.alpha.max() > 0.5 and core.visible > 300
+
+
+@pytest.mark.parametrize("setting", range(len(SETTINGS)))
+def test_the_core_gradients_match_autograd_on_the_pytorch_implementation(setting):
+    cam = camera()
+    args, s = scene(seed=7), _settings(SETTINGS[setting], cam)
+    tensors = [torch.tensor(a, requires_grad=True) for a in args]
+    rgb, alpha, depth, _ = splatting.render_reference(*tensors, cam, **s)
+    rng = np.random.default_rng(1)
+    w = [rng.standard_normal(x.shape).astype(np.float32) for x in (rgb, alpha, depth)]
+    ((rgb * torch.from_numpy(w[0])).sum() + (alpha * torch.from_numpy(w[1])).sum() +
+     (depth * torch.from_numpy(w[2])).sum()).backward()
+    grads = rendering.render_gaussians_backward(*args, cam, grad_rgb=w[0], grad_alpha=w[1], grad_depth=w[2], **s)
+    for name, t in zip(("means", "rotations", "scales", "opacities", "sh"), tensors):
+        expected = t.grad.numpy()
+        assert np.abs(grads[name] - expected).max() <= 1e-4 * max(1.0, np.abs(expected).max()), name
+
+
+def test_the_autograd_function_trains():
+    cam = camera(48, 40)
+    args = scene(n=60, coefficients=1, seed=3)
+    target = rendering.render_gaussians(*args, cam).rgb
+    moved = [torch.tensor(a, requires_grad=True) for a in args]
+    with torch.no_grad():
+        moved[0] += 0.05  # shifted means
+    opt = torch.optim.Adam([moved[0]], lr=0.005)
+    losses = []
+    for _ in range(30):
+        rgb, _, _ = splatting.render(*moved, cam)
+        loss = ((rgb - torch.from_numpy(target)) ** 2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(float(loss.detach()))
+    assert losses[-1] < 0.5 * losses[0]
+
+
+def test_bad_input_gets_named_errors():
+    cam = camera()
+    args = scene(n=5)
+    bad = [a.copy() for a in args]
+    bad[0][2, 1] = np.nan
+    with pytest.raises(drape.DrapeError, match="Gaussian 2: its mean is not finite"):
+        rendering.render_gaussians(*bad, cam)
+    with pytest.raises(drape.DrapeError, match="sh must hold 1, 4, 9 or 16"):
+        rendering.render_gaussians(*args[:4], np.zeros((5, 5, 3)), cam)
+    with pytest.raises(drape.DrapeError, match="means must have shape"):
+        rendering.render_gaussians(args[0][:4], *args[1:], cam)
+    skewed = camera()
+    skewed.K[0, 1] = 3
+    with pytest.raises(drape.DrapeError, match="no skew"):
+        rendering.render_gaussians(*args, skewed)
+    with pytest.raises(drape.DrapeError, match="more than the limit"):
+        rendering.render_gaussians(*args, cam, memory_limit=1 << 10)
+    with pytest.raises(drape.DrapeError, match="grad_rgb must have shape"):
+        rendering.render_gaussians_backward(*args, cam, grad_rgb=np.zeros((3, 3, 3)))
+
+
+def test_ten_million_gaussians_render():
+    n = 10_000_000
+    rng = np.random.default_rng(0)
+    means = rng.standard_normal((n, 3), dtype=np.float32)
+    rotations = np.tile(np.float32([1, 0, 0, 0]), (n, 1))
+    out = rendering.render_gaussians(means, rotations, np.full((n, 3), 0.01, np.float32), np.full(n, 0.5, np.float32),
+                                     np.zeros((n, 1, 3), np.float32), camera(64, 48, z=6.0))
+    assert out.visible > n // 2 and out.alpha.max() > 0.99 and np.isfinite(out.rgb).all()
+    assert out.memory_bytes > n * 40  # reported, and it counts the projected Gaussians
