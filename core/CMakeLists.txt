@@ -23,6 +23,11 @@ add_library(drape_core STATIC
   src/render/project_backward.cpp
   src/render/render.cpp
 )
+# The splat rasterizer's pixel loops are 16 floats wide: one AVX-512 vector where there is one
+# (GCC prefers 256-bit vectors otherwise; measured in docs/benchmarks.md).
+if(DRAPE_ARCH STREQUAL "native")
+  set_source_files_properties(src/render/rasterize.cpp PROPERTIES COMPILE_OPTIONS "-mprefer-vector-width=512")
+endif()
 target_include_directories(drape_core PUBLIC include)
 target_link_libraries(drape_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json)
 # GCC 12 reports false maybe-uninitialized warnings inside its AVX-512 headers (through Eigen).

@@ -46,7 +46,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_gains(p)
 
     p = sub.add_parser("bench", help="benchmarks, printed as JSON")
-    p.add_argument("what", choices=["dynamics"])
+    p.add_argument("what", choices=["dynamics", "render"])
     p.add_argument("--frames", type=int, default=2000, help="rollout steps per measurement")
     p.add_argument("--quick", action="store_true", help="fewer repeats, no torch.compile (for tests)")
 
@@ -181,8 +181,12 @@ def main(argv: list[str] | None = None) -> int:
                      pose_response=args.pose_response)
             return 0
         if args.command == "bench":
-            from .bench import bench_dynamics
             import json
+            if args.what == "render":
+                from .bench_render import bench_render
+                print(json.dumps(bench_render(quick=args.quick), indent=2))
+                return 0
+            from .bench import bench_dynamics
             print(json.dumps(bench_dynamics(frames=args.frames, quick=args.quick), indent=2))
             return 0
         if args.command == "capture":

@@ -23,13 +23,13 @@ TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory
   bins.tiles_x = (width + kTile - 1) / kTile;
   bins.tiles_y = (height + kTile - 1) / kTile;
   const std::size_t tiles = std::size_t(bins.tiles_x) * bins.tiles_y;
-  std::vector<std::uint32_t> order;
-  order.reserve(p.visible);
+  std::vector<std::pair<float, std::uint32_t>> by_depth;  // sorted as pairs: no scattered reads
+  by_depth.reserve(p.visible);
   for (std::size_t i = 0; i < p.radius.size(); ++i)
-    if (p.radius[i] > 0) order.push_back(std::uint32_t(i));
-  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
-    return p.depth[a] < p.depth[b] || (p.depth[a] == p.depth[b] && a < b);
-  });
+    if (p.radius[i] > 0) by_depth.emplace_back(p.depth[i], std::uint32_t(i));
+  std::sort(by_depth.begin(), by_depth.end());
+  std::vector<std::uint32_t> order(by_depth.size());
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = by_depth[k].second;
   std::vector<std::size_t> counts(tiles + 1, 0);
   for (std::uint32_t i : order) {
     const TileRect r = tile_rect(p.x[i], p.y[i], p.radius[i], bins.tiles_x, bins.tiles_y);
