@@ -5,6 +5,7 @@
 
 #include "bindings.hpp"
 #include "convert.hpp"
+#include "drape/io/image.hpp"
 #include "drape/render/splat.hpp"
 
 namespace py = pybind11;
@@ -82,9 +83,34 @@ py::array_t<float> shaped(const std::vector<float>& v, const py::array& like) {
   return out;
 }
 
+void write_layers(const std::string& path, const FloatArray& rgb, const std::optional<FloatArray>& alpha,
+                  const std::optional<FloatArray>& depth, const std::optional<FloatArray>& median_depth) {
+  if (rgb.ndim() != 3 || rgb.shape(2) != 3) throw Error("rgb must have shape (height, width, 3)");
+  RenderImage img;
+  img.height = int(rgb.shape(0));
+  img.width = int(rgb.shape(1));
+  img.rgb = copy_of(rgb);
+  const auto layer = [&](const std::optional<FloatArray>& a, const char* name) {
+    if (!a) return std::vector<float>();
+    check_shape(*a, {img.height, img.width}, name);
+    return copy_of(*a);
+  };
+  img.alpha = layer(alpha, "alpha");
+  img.depth = layer(depth, "depth");
+  img.median_depth = layer(median_depth, "median_depth");
+  if ((depth.has_value() != median_depth.has_value()) || (depth && !alpha))
+    throw Error("give the depth layers together, with alpha");
+  const ImageLayers layers = depth ? ImageLayers::kAll : alpha ? ImageLayers::kColourAlpha : ImageLayers::kColour;
+  py::gil_scoped_release release;
+  write_image(path, img, layers);
+}
+
 }  // namespace
 
 void bind_render(py::module_& m) {
+  m.def("write_image", &write_layers, py::arg("path"), py::arg("rgb"), py::arg("alpha") = py::none(),
+        py::arg("depth") = py::none(), py::arg("median_depth") = py::none(),
+        "Writes a rendered image through OpenImageIO: .png (RGB or RGBA, 8-bit) or .exr (float, with depth layers).");
   m.def(
       "render_gaussians",
       [](const FloatArray& means, const FloatArray& rotations, const FloatArray& scales, const FloatArray& opacities,

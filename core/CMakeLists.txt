@@ -16,6 +16,7 @@ add_library(drape_core STATIC
   src/io/rig_format.cpp
   src/io/rig_file.cpp
   src/io/file.cpp
+  src/io/image.cpp
   src/render/project.cpp
   src/render/tiles.cpp
   src/render/rasterize.cpp
@@ -29,7 +30,8 @@ if(DRAPE_ARCH STREQUAL "native")
   set_source_files_properties(src/render/rasterize.cpp PROPERTIES COMPILE_OPTIONS "-mprefer-vector-width=512")
 endif()
 target_include_directories(drape_core PUBLIC include)
-target_link_libraries(drape_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(drape_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json
+                      PkgConfig::OpenImageIO)
 # GCC 12 reports false maybe-uninitialized warnings inside its AVX-512 headers (through Eigen).
 target_compile_options(drape_core PRIVATE -Wall -Wextra -Wpedantic -Wno-maybe-uninitialized)
 if(DRAPE_ARCH)

@@ -60,3 +60,11 @@ def render_gaussians_backward(means, rotations, scales, opacities, sh, camera, *
         background=tuple(map(float, background)), antialiased=antialiased, occluder_depth=f32(occluder_depth),
         threads=threads, memory_limit=memory_limit, grad_rgb=f32(grad_rgb), grad_alpha=f32(grad_alpha),
         grad_depth=f32(grad_depth), **_camera_args(camera))
+
+
+def write_image(path, image: RenderedImage, depth: bool = True) -> None:
+    """Writes a render through OpenImageIO: .png holds RGBA (8-bit, clamped to [0, 1]), .exr
+    RGBA and, with `depth`, the layers depth.Z and median_depth.Z (32-bit float)."""
+    exr = str(path).lower().endswith(".exr")
+    _core.write_image(str(path), image.rgb, image.alpha, image.depth if depth and exr else None,
+                      image.median_depth if depth and exr else None)

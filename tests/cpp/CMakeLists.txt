@@ -8,9 +8,10 @@ add_executable(drape_tests
   test_avatar_file.cpp
   test_rig.cpp
   test_splat.cpp
+  test_image.cpp
 )
 target_link_libraries(drape_tests PRIVATE drape_core GTest::gtest_main)
-target_link_libraries(drape_tests PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(drape_tests PRIVATE nlohmann_json::nlohmann_json PkgConfig::OpenImageIO)
 target_compile_definitions(drape_tests PRIVATE DRAPE_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 include(GoogleTest)
 gtest_discover_tests(drape_tests)

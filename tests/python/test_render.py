@@ -120,3 +120,17 @@ def test_ten_million_gaussians_render():
                                      np.zeros((n, 1, 3), np.float32), camera(64, 48, z=6.0))
     assert out.visible > n // 2 and out.alpha.max() > 0.99 and np.isfinite(out.rgb).all()
     assert out.memory_bytes > n * 40  # reported, and it counts the projected Gaussians
+
+
+def test_renders_are_written_as_png_and_exr(tmp_path):
+    from PIL import Image
+    cam = camera(48, 40)
+    image = rendering.render_gaussians(*scene(n=50, coefficients=1, seed=2), cam)
+    rendering.write_image(tmp_path / "a.png", image)
+    png = np.asarray(Image.open(tmp_path / "a.png"))
+    assert png.shape == (40, 48, 4)
+    np.testing.assert_allclose(png[..., 3] / 255, image.alpha, atol=1 / 255)
+    rendering.write_image(tmp_path / "a.exr", image)
+    assert (tmp_path / "a.exr").stat().st_size > 40 * 48 * 6 * 2
+    with pytest.raises(drape.DrapeError, match="write images as .png or .exr"):
+        rendering.write_image(tmp_path / "a.tif", image)

@@ -1,8 +1,10 @@
 // Stage 2: which 16x16 tiles each Gaussian touches, with every tile's list sorted front to back.
-// Gaussians are sorted by depth once and then dealt into their tiles in that order (a counting
-// sort by tile), which leaves each tile's list in depth order without sorting (tile, depth) keys.
+// Gaussians are sorted by depth once (radix) and then dealt into their tiles in that order (a
+// counting sort by tile), which leaves each tile's list in depth order without sorting
+// (tile, depth) keys.
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 #include <string>
 
@@ -18,18 +20,40 @@ TileRect tile_rect(float x, float y, int radius, int tiles_x, int tiles_y) {
   return {lo(x, radius, tiles_x), lo(y, radius, tiles_y), hi(x, radius, tiles_x), hi(y, radius, tiles_y)};
 }
 
+namespace {
+
+// Visible Gaussians front to back (ties by index): a stable LSD radix sort on the depths'
+// bits, which order like the depths themselves since every depth is positive (>= near).
+std::vector<std::uint32_t> depth_order(const Projected& p) {
+  std::vector<std::uint64_t> keys, swap;
+  keys.reserve(p.visible);
+  for (std::size_t i = 0; i < p.radius.size(); ++i)
+    if (p.radius[i] > 0) {
+      std::uint32_t bits;
+      std::memcpy(&bits, &p.depth[i], sizeof bits);
+      keys.push_back(std::uint64_t(bits) << 32 | std::uint32_t(i));
+    }
+  swap.resize(keys.size());
+  for (int shift = 32; shift < 64; shift += 8) {
+    std::size_t counts[257] = {};
+    for (std::uint64_t k : keys) ++counts[((k >> shift) & 0xFF) + 1];
+    for (int b = 0; b < 256; ++b) counts[b + 1] += counts[b];
+    for (std::uint64_t k : keys) swap[counts[(k >> shift) & 0xFF]++] = k;
+    keys.swap(swap);
+  }
+  std::vector<std::uint32_t> order(keys.size());
+  for (std::size_t k = 0; k < keys.size(); ++k) order[k] = std::uint32_t(keys[k]);
+  return order;
+}
+
+}  // namespace
+
 TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory_left) {
   TileBins bins;
   bins.tiles_x = (width + kTile - 1) / kTile;
   bins.tiles_y = (height + kTile - 1) / kTile;
   const std::size_t tiles = std::size_t(bins.tiles_x) * bins.tiles_y;
-  std::vector<std::pair<float, std::uint32_t>> by_depth;  // sorted as pairs: no scattered reads
-  by_depth.reserve(p.visible);
-  for (std::size_t i = 0; i < p.radius.size(); ++i)
-    if (p.radius[i] > 0) by_depth.emplace_back(p.depth[i], std::uint32_t(i));
-  std::sort(by_depth.begin(), by_depth.end());
-  std::vector<std::uint32_t> order(by_depth.size());
-  for (std::size_t k = 0; k < order.size(); ++k) order[k] = by_depth[k].second;
+  const std::vector<std::uint32_t> order = depth_order(p);
   std::vector<std::size_t> counts(tiles + 1, 0);
   for (std::uint32_t i : order) {
     const TileRect r = tile_rect(p.x[i], p.y[i], p.radius[i], bins.tiles_x, bins.tiles_y);
