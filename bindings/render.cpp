@@ -69,12 +69,13 @@ RenderOptions options_of(std::array<float, 3> background, bool antialiased, cons
   return o;
 }
 
-py::array_t<float> image_array(const std::vector<float>& v, int height, int width, int channels) {
+// The vector handed to numpy without a copy (a full-resolution render is tens of MB).
+py::array_t<float> image_array(std::vector<float>&& v, int height, int width, int channels) {
   std::vector<py::ssize_t> shape{height, width};
   if (channels > 1) shape.push_back(channels);
-  py::array_t<float> out(shape);
-  std::copy(v.begin(), v.end(), out.mutable_data());
-  return out;
+  auto* owned = new std::vector<float>(std::move(v));
+  py::capsule free_it(owned, [](void* p) { delete static_cast<std::vector<float>*>(p); });
+  return py::array_t<float>(shape, owned->data(), free_it);
 }
 
 py::array_t<float> shaped(const std::vector<float>& v, const py::array& like) {
@@ -126,10 +127,10 @@ void bind_render(py::module_& m) {
           img = render_gaussians(g, c, o);
         }
         py::dict out;
-        out["rgb"] = image_array(img.rgb, height, width, 3);
-        out["alpha"] = image_array(img.alpha, height, width, 1);
-        out["depth"] = image_array(img.depth, height, width, 1);
-        out["median_depth"] = image_array(img.median_depth, height, width, 1);
+        out["rgb"] = image_array(std::move(img.rgb), height, width, 3);
+        out["alpha"] = image_array(std::move(img.alpha), height, width, 1);
+        out["depth"] = image_array(std::move(img.depth), height, width, 1);
+        out["median_depth"] = image_array(std::move(img.median_depth), height, width, 1);
         out["visible"] = img.visible;
         out["intersections"] = img.intersections;
         out["memory_bytes"] = img.memory_bytes;
