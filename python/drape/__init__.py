@@ -16,10 +16,12 @@ from . import _core
 from ._core import GROUP_NAMES, DrapeError, JointGroups, Motion, NonFiniteError, Rig, RigMesh
 from .avatar import AvatarModel, Dynamics, Rollout, load
 from .motion import joint_groups, pose_features, read_bvh, read_rig, write_bvh
+from .rendering import RenderedImage, render_gaussians, render_gaussians_backward, write_image
 
 __version__ = _core.__version__
 
 __all__ = [
     "AvatarModel", "Dynamics", "DrapeError", "GROUP_NAMES", "JointGroups", "Motion", "NonFiniteError", "Rig", "RigMesh",
-    "Rollout", "joint_groups", "load", "pose_features", "read_bvh", "read_rig", "write_bvh",
+    "RenderedImage", "Rollout", "joint_groups", "load", "pose_features", "read_bvh", "read_rig", "render_gaussians",
+    "render_gaussians_backward", "write_bvh", "write_image",
 ]
