@@ -1,4 +1,4 @@
-// Stage 1: each Gaussian's projection (project_one.hpp), its opacity-aware radius and culling.
+// Stage 1: each Gaussian's projection (project_one.hpp), its opacity-aware extent and culling.
 #include <atomic>
 #include <cmath>
 
@@ -16,16 +16,17 @@ CameraConstants::CameraConstants(const PinholeCamera& c)
       lim_y0(-(cy + 0.3f * c.height) / fy), lim_y1((c.height - cy + 0.3f * c.height) / fy),
       width(c.width), height(c.height) {}
 
-int radius_of(const ProjectedOne<float>& p, int width, int height) {
-  if (!p.in_front || p.opacity < kMinAlpha) return 0;
-  // Where opacity * exp(-r^2 / (2 lambda_max)) falls to 1/255.
-  const float mid = 0.5f * (p.cov_a + p.cov_c), det = p.cov_a * p.cov_c - p.cov_b * p.cov_b;
-  const float lambda = mid + std::sqrt(std::max(0.1f, mid * mid - det));
-  const float extent = std::sqrt(2.0f * std::log(p.opacity / kMinAlpha) * lambda);
+// The box around the ellipse opacity * exp(-d^T conic d / 2) >= 1/255: half-widths
+// sqrt(2 ln(255 opacity) cov_xx), sqrt(2 ln(255 opacity) cov_yy). {0, 0}: culled.
+std::pair<int, int> extent_of(const ProjectedOne<float>& p, int width, int height) {
+  if (!p.in_front || p.opacity < kMinAlpha) return {0, 0};
+  const float c2 = 2.0f * std::log(p.opacity / kMinAlpha);
   // Bounded by the image's diagonal: a camera inside a Gaussian covers the image, no more.
-  const int radius = int(std::ceil(std::min(extent, std::hypot(float(width), float(height)))));
-  if (radius <= 0 || p.x + radius < 0 || p.x - radius > width || p.y + radius < 0 || p.y - radius > height) return 0;
-  return radius;
+  const float limit = std::hypot(float(width), float(height));
+  const int ex = int(std::ceil(std::min(std::sqrt(c2 * p.cov_a), limit)));
+  const int ey = int(std::ceil(std::min(std::sqrt(c2 * p.cov_c), limit)));
+  if (ex <= 0 || ey <= 0 || p.x + ex < 0 || p.x - ex > width || p.y + ey < 0 || p.y - ey > height) return {0, 0};
+  return {ex, ey};
 }
 
 Projected project(const GaussianCloud& g, const PinholeCamera& camera, bool antialiased, int threads) {
@@ -34,7 +35,8 @@ Projected project(const GaussianCloud& g, const PinholeCamera& camera, bool anti
   Projected p;
   for (auto* v : {&p.x, &p.y, &p.depth, &p.conic_a, &p.conic_b, &p.conic_c, &p.opacity}) v->assign(n, 0.0f);
   p.rgb.assign(3 * n, 0.0f);
-  p.radius.assign(n, 0);
+  p.extent_x.assign(n, 0);
+  p.extent_y.assign(n, 0);
   const std::size_t coeffs = std::size_t(g.coefficients());
   constexpr std::size_t kChunk = 4096;
   std::atomic<std::size_t> visible{0};
@@ -44,8 +46,8 @@ Projected project(const GaussianCloud& g, const PinholeCamera& camera, bool anti
       const ProjectedOne<float> one = project_one(&g.means[3 * i], &g.rotations[4 * i], &g.scales[3 * i],
                                                   g.opacities[i], &g.sh[coeffs * 3 * i], g.sh_degree, cam,
                                                   kDilation, antialiased);
-      const int radius = radius_of(one, cam.width, cam.height);
-      if (radius == 0) continue;
+      const auto [ex, ey] = extent_of(one, cam.width, cam.height);
+      if (ex == 0) continue;
       p.x[i] = one.x;
       p.y[i] = one.y;
       p.depth[i] = one.depth;
@@ -54,7 +56,8 @@ Projected project(const GaussianCloud& g, const PinholeCamera& camera, bool anti
       p.conic_c[i] = one.conic_c;
       p.opacity[i] = one.opacity;
       for (int c = 0; c < 3; ++c) p.rgb[3 * i + c] = one.rgb[c];
-      p.radius[i] = radius;
+      p.extent_x[i] = ex;
+      p.extent_y[i] = ey;
       ++seen;
     }
     visible += seen;

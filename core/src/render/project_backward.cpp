@@ -27,7 +27,7 @@ void project_backward(const GaussianCloud& g, const PinholeCamera& camera, bool 
   constexpr std::size_t kChunk = 1024;
   parallel_for((n + kChunk - 1) / kChunk, threads, [&](std::size_t chunk, int) {
     for (std::size_t i = chunk * kChunk; i < std::min(n, (chunk + 1) * kChunk); ++i) {
-      if (p.radius[i] == 0) continue;  // culled: it reached no pixel
+      if (!p.visible_at(i)) continue;  // culled: it reached no pixel
       const float* gi = &grads[i * kProjectedGrads];
       Dual mean[3], quat[4], scale[3];
       for (int k = 0; k < 3; ++k) mean[k] = Dual(g.means[3 * i + k], 11, k);

@@ -12,7 +12,7 @@ std::vector<float> rasterize_backward(const Projected& p, const TileBins& bins, 
                                       const Trace& trace, const float* d_rgb, const float* d_alpha,
                                       const float* d_depth, std::size_t& memory_bytes) {
   const int W = cam.width, H = cam.height;
-  const std::size_t n = p.radius.size(), tiles = std::size_t(bins.tiles_x) * bins.tiles_y;
+  const std::size_t n = p.extent_x.size(), tiles = std::size_t(bins.tiles_x) * bins.tiles_y;
   const bool occluded = !options.occluder_depth.empty();
   const int workers = std::max(1, std::min<int>(threads, int(tiles)));
   std::vector<std::vector<float>> per_thread(std::size_t(workers), std::vector<float>(n * kProjectedGrads, 0.0f));

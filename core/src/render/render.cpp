@@ -98,16 +98,16 @@ Prepared prepare(const GaussianCloud& gaussians, const PinholeCamera& camera, co
   check_gaussians(gaussians, threads);
   check_camera(camera, options);
   const std::size_t n = gaussians.size(), pixels = std::size_t(camera.width) * camera.height;
-  // Projected Gaussians (10 floats, a radius, a depth-order index), the six output channels,
-  // and what the caller adds per Gaussian.
-  const std::size_t fixed = n * (11 * sizeof(float) + sizeof(std::uint32_t) + extra_per_gaussian) +
+  // Projected Gaussians (10 floats, two extents, a depth-order index, a tile box), the output
+  // channels, and what the caller adds per Gaussian.
+  const std::size_t fixed = n * (12 * sizeof(float) + 6 * sizeof(std::uint32_t) + extra_per_gaussian) +
                             pixels * 8 * sizeof(float);
   if (fixed > options.memory_limit)
     throw Error("rendering " + std::to_string(n) + " Gaussians at " + std::to_string(camera.width) + " x " +
                 std::to_string(camera.height) + " needs " + std::to_string(fixed >> 20) +
                 " MiB of working memory, more than the limit of " + std::to_string(options.memory_limit >> 20) + " MiB");
   Prepared p{threads, fixed, splat::project(gaussians, camera, options.antialiased, threads), {}, {}};
-  p.bins = splat::bin_tiles(p.projected, camera.width, camera.height, options.memory_limit - fixed);
+  p.bins = splat::bin_tiles(p.projected, camera.width, camera.height, options.memory_limit - fixed, threads);
   RenderImage& out = p.image;
   out.width = camera.width;
   out.height = camera.height;

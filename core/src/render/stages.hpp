@@ -13,13 +13,16 @@ constexpr float kMaxAlpha = 0.99f;
 constexpr float kMinTransmittance = 1e-4f;
 constexpr float kDilation = 0.3f;  // pixels^2 added to the projected covariance's diagonal
 
-// One Gaussian on the image (project.cpp); radius 0 means culled.
+// One Gaussian on the image (project.cpp); an extent of 0 means culled.
 struct Projected {
   std::vector<float> x, y, depth;           // pixel-space mean, camera z
   std::vector<float> conic_a, conic_b, conic_c;  // inverse 2D covariance [a b; b c]
   std::vector<float> opacity;               // after the anti-aliasing compensation
   std::vector<float> rgb;                   // N x 3
-  std::vector<int> radius;                  // pixels
+  // Half-width and half-height (pixels, rounded up) of the box around the ellipse where alpha
+  // reaches 1/255: beyond it no fragment counts.
+  std::vector<int> extent_x, extent_y;
+  bool visible_at(std::size_t i) const { return extent_x[i] > 0; }
   std::size_t visible = 0;
 };
 
@@ -33,13 +36,13 @@ struct TileBins {
 };
 
 // Counts the (Gaussian, tile) pairs first, so the working memory is known before it is taken.
-TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory_left);
+TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory_left, int threads);
 
 // The tile rectangle [x0, x1) x [y0, y1) a projected Gaussian touches.
 struct TileRect {
   int x0, y0, x1, y1;
 };
-TileRect tile_rect(float x, float y, int radius, int tiles_x, int tiles_y);
+TileRect tile_rect(float x, float y, int extent_x, int extent_y, int tiles_x, int tiles_y);
 
 // What the backward pass needs of the forward one, per pixel.
 struct Trace {

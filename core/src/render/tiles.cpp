@@ -13,11 +13,11 @@
 
 namespace drape::splat {
 
-TileRect tile_rect(float x, float y, int radius, int tiles_x, int tiles_y) {
-  // Pixel i is sampled at i + 0.5: it is in reach when |i + 0.5 - x| <= radius.
+TileRect tile_rect(float x, float y, int extent_x, int extent_y, int tiles_x, int tiles_y) {
+  // Pixel i is sampled at i + 0.5: it is in reach when |i + 0.5 - x| <= extent_x.
   const auto lo = [](float c, int r, int n) { return std::clamp(int(std::floor((c - r - 0.5f) / kTile)), 0, n); };
   const auto hi = [](float c, int r, int n) { return std::clamp(int(std::floor((c + r - 0.5f) / kTile)) + 1, 0, n); };
-  return {lo(x, radius, tiles_x), lo(y, radius, tiles_y), hi(x, radius, tiles_x), hi(y, radius, tiles_y)};
+  return {lo(x, extent_x, tiles_x), lo(y, extent_y, tiles_y), hi(x, extent_x, tiles_x), hi(y, extent_y, tiles_y)};
 }
 
 namespace {
@@ -27,8 +27,8 @@ namespace {
 std::vector<std::uint32_t> depth_order(const Projected& p) {
   std::vector<std::uint64_t> keys, swap;
   keys.reserve(p.visible);
-  for (std::size_t i = 0; i < p.radius.size(); ++i)
-    if (p.radius[i] > 0) {
+  for (std::size_t i = 0; i < p.extent_x.size(); ++i)
+    if (p.visible_at(i)) {
       std::uint32_t bits;
       std::memcpy(&bits, &p.depth[i], sizeof bits);
       keys.push_back(std::uint64_t(bits) << 32 | std::uint32_t(i));
@@ -48,32 +48,53 @@ std::vector<std::uint32_t> depth_order(const Projected& p) {
 
 }  // namespace
 
-TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory_left) {
+TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory_left, int threads) {
   TileBins bins;
   bins.tiles_x = (width + kTile - 1) / kTile;
   bins.tiles_y = (height + kTile - 1) / kTile;
   const std::size_t tiles = std::size_t(bins.tiles_x) * bins.tiles_y;
   const std::vector<std::uint32_t> order = depth_order(p);
-  std::vector<std::size_t> counts(tiles + 1, 0);
-  for (std::uint32_t i : order) {
-    const TileRect r = tile_rect(p.x[i], p.y[i], p.radius[i], bins.tiles_x, bins.tiles_y);
-    for (int ty = r.y0; ty < r.y1; ++ty)
-      for (int tx = r.x0; tx < r.x1; ++tx) ++counts[std::size_t(ty) * bins.tiles_x + tx];
-  }
-  const std::size_t total = std::accumulate(counts.begin(), counts.end(), std::size_t(0));
+  const std::size_t m = order.size();
+  std::vector<TileRect> rects(m);
+  // The depth-ordered list cut into one run per thread: each counts and then deals its run, and
+  // a tile's slots for run k follow those for run k - 1, so every list stays in depth order.
+  const std::size_t parts = std::size_t(std::max(1, threads));
+  std::vector<std::vector<std::uint32_t>> counts(parts, std::vector<std::uint32_t>(tiles, 0));
+  const auto run = [&](std::size_t part) { return std::pair(part * m / parts, (part + 1) * m / parts); };
+  parallel_for(parts, threads, [&](std::size_t part, int) {
+    std::uint32_t* count = counts[part].data();
+    for (std::size_t k = run(part).first; k < run(part).second; ++k) {
+      const std::uint32_t i = order[k];
+      const TileRect r = rects[k] = tile_rect(p.x[i], p.y[i], p.extent_x[i], p.extent_y[i], bins.tiles_x, bins.tiles_y);
+      for (int ty = r.y0; ty < r.y1; ++ty)
+        for (int tx = r.x0; tx < r.x1; ++tx) ++count[std::size_t(ty) * bins.tiles_x + tx];
+    }
+  });
+  std::size_t total = 0;
+  for (const auto& c : counts) total = std::accumulate(c.begin(), c.end(), total);
   if (total > 0xFFFFFFFFu || total * sizeof(std::uint32_t) > memory_left)
     throw Error("the Gaussians cover " + std::to_string(total) + " tile slots, " +
                 std::to_string(total * sizeof(std::uint32_t) >> 20) +
                 " MiB beyond the working-memory limit; raise it, or render fewer or smaller Gaussians");
   bins.offsets.assign(tiles + 1, 0);
-  for (std::size_t t = 0; t < tiles; ++t) bins.offsets[t + 1] = bins.offsets[t] + std::uint32_t(counts[t]);
-  bins.ids.resize(total);
-  std::vector<std::uint32_t> cursor(bins.offsets.begin(), bins.offsets.end() - 1);
-  for (std::uint32_t i : order) {
-    const TileRect r = tile_rect(p.x[i], p.y[i], p.radius[i], bins.tiles_x, bins.tiles_y);
-    for (int ty = r.y0; ty < r.y1; ++ty)
-      for (int tx = r.x0; tx < r.x1; ++tx) bins.ids[cursor[std::size_t(ty) * bins.tiles_x + tx]++] = i;
+  std::vector<std::vector<std::uint32_t>> cursors(parts, std::vector<std::uint32_t>(tiles));
+  for (std::size_t t = 0; t < tiles; ++t) {
+    std::uint32_t at = bins.offsets[t];
+    for (std::size_t part = 0; part < parts; ++part) {
+      cursors[part][t] = at;
+      at += counts[part][t];
+    }
+    bins.offsets[t + 1] = at;
   }
+  bins.ids.resize(total);
+  parallel_for(parts, threads, [&](std::size_t part, int) {
+    std::uint32_t* cursor = cursors[part].data();
+    for (std::size_t k = run(part).first; k < run(part).second; ++k) {
+      const TileRect& r = rects[k];
+      for (int ty = r.y0; ty < r.y1; ++ty)
+        for (int tx = r.x0; tx < r.x1; ++tx) bins.ids[cursor[std::size_t(ty) * bins.tiles_x + tx]++] = order[k];
+    }
+  });
   return bins;
 }
 
