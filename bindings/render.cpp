@@ -15,8 +15,11 @@ namespace {
 
 std::vector<float> copy_of(const FloatArray& a) { return std::vector<float>(a.data(), a.data() + a.size()); }
 
-GaussianCloud cloud_of(const FloatArray& means, const FloatArray& rotations, const FloatArray& scales,
-                       const FloatArray& opacities, const FloatArray& sh) {
+// Views of numpy's memory, alive for the call (pybind11 holds any converted copy). The core
+// reads them with the GIL released: as with numpy's own GIL-free operations, another thread
+// writing to them meanwhile gets an undefined image.
+GaussianView cloud_of(const FloatArray& means, const FloatArray& rotations, const FloatArray& scales,
+                      const FloatArray& opacities, const FloatArray& sh) {
   const long n = long(opacities.size());
   check_shape(opacities, {n}, "opacities");
   check_shape(means, {n, 3}, "means");
@@ -24,16 +27,17 @@ GaussianCloud cloud_of(const FloatArray& means, const FloatArray& rotations, con
   check_shape(scales, {n, 3}, "scales");
   if (sh.ndim() != 3 || sh.shape(0) != n || sh.shape(2) != 3)
     throw Error("sh must have shape (n, coefficients, 3), n the number of Gaussians");
-  GaussianCloud g;
+  GaussianView g;
   const long k = long(sh.shape(1));
   g.sh_degree = k == 1 ? 0 : k == 4 ? 1 : k == 9 ? 2 : k == 16 ? 3 : -1;
   if (g.sh_degree < 0) throw Error("sh must hold 1, 4, 9 or 16 coefficients per channel (degree 0 to 3), not " +
                                    std::to_string(k));
-  g.means = copy_of(means);
-  g.rotations = copy_of(rotations);
-  g.scales = copy_of(scales);
-  g.opacities = copy_of(opacities);
-  g.sh = copy_of(sh);
+  const auto view = [](const FloatArray& a) { return std::span<const float>(a.data(), std::size_t(a.size())); };
+  g.means = view(means);
+  g.rotations = view(rotations);
+  g.scales = view(scales);
+  g.opacities = view(opacities);
+  g.sh = view(sh);
   return g;
 }
 
@@ -118,7 +122,7 @@ void bind_render(py::module_& m) {
          const FloatArray& sh, const DoubleArray& K, const DoubleArray& world_to_camera, int width, int height,
          double near, std::array<float, 3> background, bool antialiased, const std::optional<FloatArray>& occluder_depth,
          int threads, std::size_t memory_limit) {
-        const GaussianCloud g = cloud_of(means, rotations, scales, opacities, sh);
+        const GaussianView g = cloud_of(means, rotations, scales, opacities, sh);
         const PinholeCamera c = camera_of(K, world_to_camera, width, height, near);
         const RenderOptions o = options_of(background, antialiased, occluder_depth, threads, memory_limit, width, height);
         RenderImage img;
@@ -148,7 +152,7 @@ void bind_render(py::module_& m) {
          double near, std::array<float, 3> background, bool antialiased, const std::optional<FloatArray>& occluder_depth,
          int threads, std::size_t memory_limit, const std::optional<FloatArray>& grad_rgb,
          const std::optional<FloatArray>& grad_alpha, const std::optional<FloatArray>& grad_depth) {
-        const GaussianCloud g = cloud_of(means, rotations, scales, opacities, sh);
+        const GaussianView g = cloud_of(means, rotations, scales, opacities, sh);
         const PinholeCamera c = camera_of(K, world_to_camera, width, height, near);
         const RenderOptions o = options_of(background, antialiased, occluder_depth, threads, memory_limit, width, height);
         const auto grad = [&](const std::optional<FloatArray>& a, std::vector<long> shape, const char* name) {

@@ -29,7 +29,7 @@ std::pair<int, int> extent_of(const ProjectedOne<float>& p, int width, int heigh
   return {ex, ey};
 }
 
-Projected project(const GaussianCloud& g, const PinholeCamera& camera, bool antialiased, int threads) {
+Projected project(const GaussianView& g, const PinholeCamera& camera, bool antialiased, int threads) {
   const std::size_t n = g.size();
   const CameraConstants cam(camera);
   Projected p;

@@ -15,7 +15,7 @@ using Dual = Eigen::AutoDiffScalar<Partials>;
 
 }  // namespace
 
-void project_backward(const GaussianCloud& g, const PinholeCamera& camera, bool antialiased, const Projected& p,
+void project_backward(const GaussianView& g, const PinholeCamera& camera, bool antialiased, const Projected& p,
                       const std::vector<float>& grads, int threads, GaussianGradients& out) {
   const std::size_t n = g.size(), coeffs = std::size_t(g.coefficients());
   const CameraConstants cam(camera);

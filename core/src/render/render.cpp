@@ -13,7 +13,7 @@ namespace {
 
 std::string index_of(std::size_t i) { return "Gaussian " + std::to_string(i); }
 
-void check_gaussian(const GaussianCloud& g, std::size_t i) {
+void check_gaussian(const GaussianView& g, std::size_t i) {
   for (int k = 0; k < 3; ++k) {
     if (!std::isfinite(g.means[3 * i + k])) throw Error(index_of(i) + ": its mean is not finite");
     const float s = g.scales[3 * i + k];
@@ -33,7 +33,7 @@ void check_gaussian(const GaussianCloud& g, std::size_t i) {
     if (!std::isfinite(g.sh[k * i + j])) throw Error(index_of(i) + ": its SH coefficients are not finite");
 }
 
-void check_gaussians(const GaussianCloud& g, int threads) {
+void check_gaussians(const GaussianView& g, int threads) {
   const std::size_t n = g.size();
   if (g.sh_degree < 0 || g.sh_degree > 3) throw Error("SH degree must be 0 to 3, not " + std::to_string(g.sh_degree));
   if (g.means.size() != 3 * n || g.rotations.size() != 4 * n || g.scales.size() != 3 * n ||
@@ -92,7 +92,7 @@ struct Prepared {
   RenderImage image;
 };
 
-Prepared prepare(const GaussianCloud& gaussians, const PinholeCamera& camera, const RenderOptions& options,
+Prepared prepare(const GaussianView& gaussians, const PinholeCamera& camera, const RenderOptions& options,
                  std::size_t extra_per_gaussian) {
   const int threads = options.threads > 0 ? options.threads : int(std::max(1u, std::thread::hardware_concurrency()));
   check_gaussians(gaussians, threads);
@@ -131,13 +131,13 @@ void check_image_gradient(const std::vector<float>& g, std::size_t size, const c
 
 }  // namespace
 
-RenderImage render_gaussians(const GaussianCloud& gaussians, const PinholeCamera& camera, const RenderOptions& options) {
+RenderImage render_gaussians(const GaussianView& gaussians, const PinholeCamera& camera, const RenderOptions& options) {
   Prepared p = prepare(gaussians, camera, options, 0);
   splat::rasterize(p.projected, p.bins, camera, options, p.threads, p.image);
   return std::move(p.image);
 }
 
-GaussianGradients render_gaussians_backward(const GaussianCloud& gaussians, const PinholeCamera& camera,
+GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const PinholeCamera& camera,
                                             const RenderOptions& options, const std::vector<float>& d_rgb,
                                             const std::vector<float>& d_alpha, const std::vector<float>& d_depth) {
   const std::size_t pixels = std::size_t(std::max(0, camera.width)) * std::max(0, camera.height);

@@ -26,7 +26,7 @@ struct Projected {
   std::size_t visible = 0;
 };
 
-Projected project(const GaussianCloud& g, const PinholeCamera& camera, bool antialiased, int threads);
+Projected project(const GaussianView& g, const PinholeCamera& camera, bool antialiased, int threads);
 
 // Gaussians per tile, each tile's list front to back (tiles.cpp).
 struct TileBins {
@@ -61,7 +61,7 @@ std::vector<float> rasterize_backward(const Projected& p, const TileBins& bins, 
                                       const float* d_depth, std::size_t& memory_bytes);
 
 // Chain rule through project_one (forward-mode dual numbers), into `out`.
-void project_backward(const GaussianCloud& g, const PinholeCamera& camera, bool antialiased, const Projected& p,
+void project_backward(const GaussianView& g, const PinholeCamera& camera, bool antialiased, const Projected& p,
                       const std::vector<float>& projected_grads, int threads, GaussianGradients& out);
 
 // Runs fn(i, worker) for i in [0, count) on `threads` threads (dynamic scheduling); rethrows

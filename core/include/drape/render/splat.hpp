@@ -13,9 +13,20 @@
 //   are skipped; a pixel stops before the fragment that would take its transmittance below 1e-4.
 #include <Eigen/Core>
 #include <cstddef>
+#include <span>
 #include <vector>
 
 namespace drape {
+
+// The Gaussians as read-only views of the caller's arrays (the bindings pass numpy's memory
+// without copying it); GaussianCloud below owns its arrays and converts.
+struct GaussianView {
+  int sh_degree = 0;
+  std::span<const float> means, rotations, scales, opacities, sh;  // laid out as in GaussianCloud
+
+  std::size_t size() const { return opacities.size(); }
+  int coefficients() const { return (sh_degree + 1) * (sh_degree + 1); }
+};
 
 struct GaussianCloud {
   int sh_degree = 0;              // 0..3: (sh_degree + 1)^2 coefficients per colour channel
@@ -27,6 +38,7 @@ struct GaussianCloud {
 
   std::size_t size() const { return opacities.size(); }
   int coefficients() const { return (sh_degree + 1) * (sh_degree + 1); }
+  GaussianView view() const { return {sh_degree, means, rotations, scales, opacities, sh}; }
 };
 
 struct PinholeCamera {
@@ -62,8 +74,12 @@ struct RenderImage {
 // Throws drape::Error naming the first bad input (non-finite values, non-positive scales, zero
 // quaternions, opacities outside [0, 1], wrong sizes, a camera or image that makes no sense,
 // more working memory than options.memory_limit).
-RenderImage render_gaussians(const GaussianCloud& gaussians, const PinholeCamera& camera,
+RenderImage render_gaussians(const GaussianView& gaussians, const PinholeCamera& camera,
                              const RenderOptions& options = {});
+inline RenderImage render_gaussians(const GaussianCloud& gaussians, const PinholeCamera& camera,
+                                    const RenderOptions& options = {}) {
+  return render_gaussians(gaussians.view(), camera, options);
+}
 
 struct GaussianGradients {
   std::vector<float> means, rotations, scales, opacities, sh;  // shaped as GaussianCloud's
@@ -75,8 +91,14 @@ struct GaussianGradients {
 // median depth is piecewise constant and passes no gradient; nor do clamped alphas (0.99) or
 // colour channels (at 0). Rotations get the gradient of the quaternion as given (its norm
 // included). The forward pass is recomputed, so nothing needs keeping between the calls.
-GaussianGradients render_gaussians_backward(const GaussianCloud& gaussians, const PinholeCamera& camera,
+GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const PinholeCamera& camera,
                                             const RenderOptions& options, const std::vector<float>& d_rgb,
                                             const std::vector<float>& d_alpha, const std::vector<float>& d_depth);
+inline GaussianGradients render_gaussians_backward(const GaussianCloud& gaussians, const PinholeCamera& camera,
+                                                   const RenderOptions& options, const std::vector<float>& d_rgb,
+                                                   const std::vector<float>& d_alpha,
+                                                   const std::vector<float>& d_depth) {
+  return render_gaussians_backward(gaussians.view(), camera, options, d_rgb, d_alpha, d_depth);
+}
 
 }  // namespace drape
