@@ -94,7 +94,7 @@ def bench_render(quick: bool = False, n: int = 262144) -> dict:
     for width, height in RESOLUTIONS:
         cam = frontal_camera(width, height)
         image = rendering.render_gaussians(*scene, cam, threads=THREADS)
-        grad = np.ones((height, width, 3), np.float32) / (width * height)
+        grad = np.ones((height, width, 3), np.float32) / (3 * width * height)  # of rgb.mean(), as the peer's
         forward = _best(lambda: rendering.render_gaussians(*scene, cam, threads=THREADS), repeats)
         both = _best(lambda: (rendering.render_gaussians(*scene, cam, threads=THREADS),
                               rendering.render_gaussians_backward(*scene, cam, grad_rgb=grad, threads=THREADS)), repeats)
@@ -108,8 +108,7 @@ def bench_render(quick: bool = False, n: int = 262144) -> dict:
             rgb = splatting.render_reference(*leaves, cam)[0]
             rgb.mean().backward()
 
-        torch_repeats = 0 if quick else 1
-        t_forward, t_both = _best(torch_forward, torch_repeats), _best(torch_both, torch_repeats)
+        t_forward, t_both = _best(torch_forward, 1), _best(torch_both, 1)
         out["resolutions"][f"{width}x{height}"] = {
             "visible": image.visible, "intersections": image.intersections, "coverage": float(image.alpha.mean()),
             "drape_forward_ms": forward, "drape_forward_backward_ms": both,

@@ -124,7 +124,7 @@ def _train_dynamics(args) -> int:
     print(f"{len(data.sequences)} captures, latent space of {data.space.projection.shape[0]} dimensions from "
           f"{sum(s.split for s in data.sequences)} training frames")
     curriculum = training.Curriculum(iterations=args.iterations, batch=args.batch, lr=args.lr, seed=args.seed)
-    model, _ = training.train(data, curriculum, model=training.init_model(data, args.integrator))
+    model, _ = training.train(data, curriculum, model=training.init_model(data, args.integrator, args.seed))
     held_out = ev.held_out([ev.Method(ev.FULL, ev.for_trained(model), True)], data)
     print("\n".join(ev.held_out_lines(held_out)))
     typed = argv_for_provenance()

@@ -55,16 +55,23 @@ def render_gaussians_backward(means, rotations, scales, opacities, sh, camera, *
     respect to the rendered rgb, alpha and expected depth (None: zero). Same arguments as
     render_gaussians; returns means, rotations, scales, opacities and sh, shaped as given."""
     f32 = lambda a: None if a is None else np.asarray(a, np.float32)
-    return _core.render_gaussians_backward(
+    given = {"means": means, "rotations": rotations, "scales": scales, "opacities": opacities, "sh": sh}
+    grads = _core.render_gaussians_backward(
         f32(means), f32(rotations), f32(scales), f32(opacities).reshape(-1), _sh(sh), near=near,
         background=tuple(map(float, background)), antialiased=antialiased, occluder_depth=f32(occluder_depth),
         threads=threads, memory_limit=memory_limit, grad_rgb=f32(grad_rgb), grad_alpha=f32(grad_alpha),
         grad_depth=f32(grad_depth), **_camera_args(camera))
+    for name, array in given.items():  # (n, 1) opacities and (n, 3) colours were reshaped on the way in
+        grads[name] = grads[name].reshape(np.shape(array))
+    return grads
 
 
 def write_image(path, image: RenderedImage, depth: bool = True) -> None:
-    """Writes a render through OpenImageIO: .png holds RGBA (8-bit, clamped to [0, 1]), .exr
-    RGBA and, with `depth`, the layers depth.Z and median_depth.Z (32-bit float)."""
+    """Writes a render through OpenImageIO: .exr holds RGBA as rendered (colour premultiplied
+    by alpha) and, with `depth`, the layers depth.Z and median_depth.Z (32-bit float); .png
+    RGBA at 8 bits with the colour divided by alpha (straight alpha), clamped to [0, 1]. Both
+    read the colour as premultiplied, which holds for renders over the default black
+    background; over another one, write rgb - (1 - alpha) * background instead."""
     exr = str(path).lower().endswith(".exr")
     _core.write_image(str(path), image.rgb, image.alpha, image.depth if depth and exr else None,
                       image.median_depth if depth and exr else None)

@@ -3,6 +3,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include <filesystem>
+#include <fstream>
 #include <limits>
 
 #include "drape/error.hpp"
@@ -80,8 +81,15 @@ TEST(Image, BadRequestsFailWithoutTouchingTheTarget) {
   RenderImage wrong = gradient(2, 2);
   wrong.rgb.pop_back();
   EXPECT_THROW(write_image((dir / "x.png").string(), wrong), Error);
-  // A target that cannot be written (its folder is missing): an error, nothing left behind.
-  const auto missing = dir / "drape_no_such_folder" / "x.exr";
-  EXPECT_THROW(write_image(missing.string(), gradient(2, 2)), Error);
-  EXPECT_FALSE(std::filesystem::exists(missing.parent_path()));
+  // A target that cannot be written (its folder is missing): an error.
+  EXPECT_THROW(write_image((dir / "drape_no_such_folder" / "x.exr").string(), gradient(2, 2)), Error);
+  // A target that cannot be replaced (a folder holding a file): an error, the folder and its
+  // file kept, and no temporary file left beside it.
+  const auto folder = dir / "drape_taken.exr";
+  std::filesystem::create_directories(folder);
+  { std::ofstream(folder / "keep") << "data"; }
+  EXPECT_THROW(write_image(folder.string(), gradient(2, 2)), Error);
+  EXPECT_TRUE(std::filesystem::exists(folder / "keep"));
+  EXPECT_FALSE(std::filesystem::exists(folder.string() + ".partial.exr"));
+  std::filesystem::remove_all(folder);
 }

@@ -86,7 +86,8 @@ TEST(Rollout, MatchesTheClosedFormLinearRecurrence) {
 }
 
 TEST(Rollout, TheImplicitSpringDamperSettlesWhereThePapersUpdateBlowsUp) {
-  // kappa / m = 20: far past the explicit update's stable range (about 4 - 2 c / m).
+  // kappa / m = softplus(3) / softplus(-2.8), about 52: far past the explicit update's stable
+  // range (about 4 - 2 c / m).
   DynamicsModel m = small_model(4, true, {0.5f, 3.0f, -1.0f, -2.8f});
   const MatrixRM z0 = random_matrix(1, 4, 1.0f);
   EXPECT_THROW(rollout(m, random_features(400), 1, 400, z0, Gains{}), NonFiniteError);

@@ -275,8 +275,8 @@ TEST(Splat, DegenerateScenesGiveDefinedImages) {
   c.world_to_camera = Eigen::Matrix4d::Identity();
   RenderOptions o;
   o.background = {0.25f, 0.5f, 0.75f};
-  // Empty, behind the camera, straddling the near plane: the background.
-  for (float z : {-2.0f, 0.005f}) {
+  // Empty (z 0 here), behind the camera, straddling the near plane: the background.
+  for (float z : {0.0f, -2.0f, 0.005f}) {
     GaussianCloud g;
     if (z != 0) {
       g.means = {0, 0, z};

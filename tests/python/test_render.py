@@ -134,3 +134,19 @@ def test_renders_are_written_as_png_and_exr(tmp_path):
     assert (tmp_path / "a.exr").stat().st_size > 40 * 48 * 6 * 2
     with pytest.raises(drape.DrapeError, match="write images as .png or .exr"):
         rendering.write_image(tmp_path / "a.tif", image)
+
+
+def test_gradients_come_back_in_the_shapes_given():
+    cam = camera(32, 24)
+    means, rotations, scales, opacities, sh = scene(n=20, coefficients=1, seed=5)
+    leaves = [torch.tensor(a, requires_grad=True) for a in (means, rotations, scales, opacities[:, None], sh[:, 0])]
+    rgb, alpha, _ = splatting.render(*leaves, cam)
+    (rgb.sum() + alpha.sum()).backward()
+    for t in leaves:
+        assert t.grad.shape == t.shape and torch.isfinite(t.grad).all()
+    assert leaves[4].grad.abs().sum() > 0
+
+
+def test_absurd_thread_counts_are_capped():
+    out = rendering.render_gaussians(*scene(n=50), camera(32, 24), threads=100_000)
+    assert out.visible > 0

@@ -50,9 +50,12 @@ void write_image(const std::string& path, const RenderImage& image, ImageLayers 
     std::filesystem::remove(temporary, ignored);
     throw Error(path + ": writing failed (" + why + ")");
   }
-  std::error_code failed;
+  std::error_code failed, ignored;
   std::filesystem::rename(temporary, path, failed);
-  if (failed) throw Error(path + ": could not move the finished image into place (" + failed.message() + ")");
+  if (failed) {
+    std::filesystem::remove(temporary, ignored);
+    throw Error(path + ": could not move the finished image into place (" + failed.message() + ")");
+  }
 }
 
 }  // namespace drape

@@ -6,6 +6,8 @@
 #include <thread>
 #include <vector>
 
+#include "drape/error.hpp"
+
 namespace drape::splat {
 
 // fn(i, worker): worker in [0, threads) says which thread runs it (for per-thread buffers).
@@ -25,7 +27,13 @@ void parallel_for(std::size_t count, int threads, Fn&& fn) {
     }
   };
   std::vector<std::thread> pool;
-  for (int w = 1; w < workers; ++w) pool.emplace_back(work, w);
+  try {
+    for (int w = 1; w < workers; ++w) pool.emplace_back(work, w);
+  } catch (...) {  // the system refused a thread: stop the ones started, then report it
+    next.store(count);
+    for (auto& t : pool) t.join();
+    throw Error("the renderer could not start its worker threads");
+  }
   work(0);
   for (auto& t : pool) t.join();
   if (failure) std::rethrow_exception(failure);

@@ -41,7 +41,7 @@ std::vector<float> rasterize_backward(const Projected& p, const TileBins& bins, 
           const std::uint32_t i = bins.ids[j];
           const float dx = px - p.x[i], dy = py - p.y[i];
           const float power = -0.5f * (p.conic_a[i] * dx * dx + p.conic_c[i] * dy * dy) - p.conic_b[i] * dx * dy;
-          if (power > 0) continue;
+          if (!(power <= 0)) continue;  // as the forward pass: NaN is skipped too
           const float G = std::exp(power), raw = p.opacity[i] * G, alpha = std::min(kMaxAlpha, raw);
           if (alpha < kMinAlpha || (occluded && p.depth[i] > occ)) continue;
           const float T_i = T / (1.0f - alpha);  // transmittance in front of this fragment

@@ -13,6 +13,12 @@ namespace {
 
 std::string index_of(std::size_t i) { return "Gaussian " + std::to_string(i); }
 
+// The threads asked for (0: all the hardware has), at most 4 per hardware thread.
+int worker_count(const RenderOptions& o) {
+  const int hardware = int(std::max(1u, std::thread::hardware_concurrency()));
+  return o.threads > 0 ? std::min(o.threads, 4 * hardware) : hardware;
+}
+
 void check_gaussian(const GaussianView& g, std::size_t i) {
   for (int k = 0; k < 3; ++k) {
     if (!std::isfinite(g.means[3 * i + k])) throw Error(index_of(i) + ": its mean is not finite");
@@ -94,14 +100,17 @@ struct Prepared {
 
 Prepared prepare(const GaussianView& gaussians, const PinholeCamera& camera, const RenderOptions& options,
                  std::size_t extra_per_gaussian) {
-  const int threads = options.threads > 0 ? options.threads : int(std::max(1u, std::thread::hardware_concurrency()));
+  const int threads = worker_count(options);
   check_gaussians(gaussians, threads);
   check_camera(camera, options);
   const std::size_t n = gaussians.size(), pixels = std::size_t(camera.width) * camera.height;
-  // Projected Gaussians (10 floats, two extents, a depth-order index, a tile box), the output
-  // channels, and what the caller adds per Gaussian.
-  const std::size_t fixed = n * (12 * sizeof(float) + 6 * sizeof(std::uint32_t) + extra_per_gaussian) +
-                            pixels * 8 * sizeof(float);
+  // Per Gaussian: projected (10 floats, two extents), its packed copy for blending (64 bytes),
+  // a depth key, a depth-order index and a tile box; per pixel the output channels; per tile
+  // and thread two counters; and what the caller adds per Gaussian.
+  const std::size_t tiles = std::size_t((camera.width + 15) / 16) * std::size_t((camera.height + 15) / 16);
+  const std::size_t fixed = n * (12 * sizeof(float) + 64 + 2 * sizeof(std::uint64_t) + 5 * sizeof(std::uint32_t) +
+                                 extra_per_gaussian) +
+                            pixels * 8 * sizeof(float) + tiles * 2 * std::size_t(threads) * sizeof(std::uint32_t);
   if (fixed > options.memory_limit)
     throw Error("rendering " + std::to_string(n) + " Gaussians at " + std::to_string(camera.width) + " x " +
                 std::to_string(camera.height) + " needs " + std::to_string(fixed >> 20) +
@@ -145,7 +154,7 @@ GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const
   check_image_gradient(d_alpha, pixels, "alpha");
   check_image_gradient(d_depth, pixels, "depth");
   // Per thread, the projected gradients; once, the Gaussians' own.
-  const int threads = options.threads > 0 ? options.threads : int(std::max(1u, std::thread::hardware_concurrency()));
+  const int threads = worker_count(options);
   const std::size_t extra = sizeof(float) * (std::size_t(threads) * splat::kProjectedGrads + 11 +
                                              3 * std::size_t(gaussians.coefficients()));
   Prepared p = prepare(gaussians, camera, options, extra);

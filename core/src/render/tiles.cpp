@@ -72,10 +72,14 @@ TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory
   });
   std::size_t total = 0;
   for (const auto& c : counts) total = std::accumulate(c.begin(), c.end(), total);
-  if (total > 0xFFFFFFFFu || total * sizeof(std::uint32_t) > memory_left)
-    throw Error("the Gaussians cover " + std::to_string(total) + " tile slots, " +
-                std::to_string(total * sizeof(std::uint32_t) >> 20) +
-                " MiB beyond the working-memory limit; raise it, or render fewer or smaller Gaussians");
+  if (total > 0xFFFFFFFFu)
+    throw Error("the Gaussians cover " + std::to_string(total) + " tile slots, more than 2^32; render fewer or "
+                "smaller Gaussians, or a smaller image");
+  if (total * sizeof(std::uint32_t) > memory_left)
+    throw Error("the Gaussians cover " + std::to_string(total) + " tile slots (" +
+                std::to_string((total * sizeof(std::uint32_t)) >> 20) + " MiB), more than the " +
+                std::to_string(memory_left >> 20) + " MiB left under the working-memory limit; raise it, or render "
+                "fewer or smaller Gaussians");
   bins.offsets.assign(tiles + 1, 0);
   std::vector<std::vector<std::uint32_t>> cursors(parts, std::vector<std::uint32_t>(tiles));
   for (std::size_t t = 0; t < tiles; ++t) {

@@ -35,8 +35,9 @@ class Method:
     dynamics: object  # avatar.Dynamics, or a models LatentRollout
     has_gains: bool
 
-    def rollout(self, features, z0, v0=None, stiffness=1.0, damping=1.0, pose=1.0):
-        """(z, v) as numpy arrays, or None when the rollout left float range."""
+    def rollout(self, features, z0, v0=None, stiffness=1.0, damping=1.0, pose=1.0, history=None):
+        """(z, v) as numpy arrays, or None when the rollout left float range. `history`: the
+        pose features before the first frame, for the pose-window regressor's first windows."""
         if isinstance(self.dynamics, Dynamics):
             try:
                 r = self.dynamics.rollout(features=features, init=z0, velocity=v0, stiffness=stiffness,
@@ -44,11 +45,15 @@ class Method:
             except _core.NonFiniteError:
                 return None
             return r.z, r.v
+        lead = 0
+        if isinstance(self.dynamics, ablations.Window) and history is not None and len(history):
+            lead = min(len(history), self.dynamics.window - 1)
+            features = np.concatenate([history[-lead:], features])
         with torch.inference_mode():
             z0 = torch.as_tensor(np.asarray(z0, np.float32)).reshape(1, -1)
             v0 = None if v0 is None else torch.as_tensor(np.asarray(v0, np.float32)).reshape(1, -1)
             z, v = self.dynamics(torch.as_tensor(features)[None], z0, v0=v0)
-        z, v = z[0].numpy(), v[0].numpy()
+        z, v = z[0, lead:].numpy(), v[0, lead:].numpy()
         return (z, v) if np.isfinite(z).all() else None
 
 
@@ -66,13 +71,15 @@ def train_ablations(data, iterations: int, progress=print) -> list[Method]:
     d = data.space.projection.shape[0]
     progress(f"training {PAPER}")
     paper, _ = training.train(data, curriculum, progress=lambda _: None,
-                              model=training.init_model(data, integrator="semi_implicit_euler"))
+                              model=training.init_model(data, "semi_implicit_euler", curriculum.seed))
     methods = [Method(PAPER, for_trained(paper), True)]
     progress(f"training {ablations.LABELS['window']}")
+    torch.manual_seed(curriculum.seed)
     window = training.fit_window(training.fit_statistics(ablations.Window(d), data), data, progress=lambda _: None)
     methods.append(Method(ablations.LABELS["window"], window.eval(), False))
     for kind in ablations.RECURRENT:
         progress(f"training {ablations.LABELS[kind]}")
+        torch.manual_seed(curriculum.seed)
         model = training.fit_statistics(ablations.Recurrent(kind, d, state_clip=training.STATE_CLIP), data)
         model, _ = training.train(data, curriculum, progress=lambda _: None, model=model)
         methods.append(Method(ablations.LABELS[kind], model.eval(), False))
@@ -131,7 +138,7 @@ def held_out(methods, data) -> list[dict]:
     for s in data.sequences:
         truth = s.latents[s.split:]
         z0, v0 = s.latents[s.split], s.latents[s.split] - s.latents[s.split - 1]
-        rolled = {m.label: m.rollout(s.features[s.split:], z0, v0) for m in methods}
+        rolled = {m.label: m.rollout(s.features[s.split:], z0, v0, history=s.features[:s.split]) for m in methods}
         rolled = {k: (np.full(truth.shape, np.inf, np.float32) if r is None else r[0]) for k, r in rolled.items()}
         rolled[STATIC] = np.broadcast_to(z_ref, truth.shape)
         rolled[HELD] = np.broadcast_to(s.latents[s.split - 1], truth.shape)

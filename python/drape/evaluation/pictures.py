@@ -33,7 +33,7 @@ def nearest_frames_strip(methods, data, path, capture: int = 0, columns: int = 8
     z0, v0 = s.latents[s.split], s.latents[s.split] - s.latents[s.split - 1]
     rows = [("extracted (truth)", [frontal(capture, f) for f in shown])]
     for m in methods:
-        r = m.rollout(s.features[s.split:], z0, v0)
+        r = m.rollout(s.features[s.split:], z0, v0, history=s.features[:s.split])
         if r is None:
             rows.append((m.label + ": diverged", [np.zeros_like(rows[0][1][0]) for _ in shown]))
             continue

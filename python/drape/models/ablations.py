@@ -28,7 +28,7 @@ class Recurrent(LatentRollout):
         assert kind in RECURRENT
         self.kind = kind
         self.net = ForceMLP(pose_dim + 2 * latent_dim + 1, latent_dim, width, hidden_layers)
-        with torch.no_grad():  # start near "nothing changes", as the spring-damper model does
+        with torch.no_grad():  # small outputs to start with: z near its mean (direct), or near z_{t-1}
             self.net.out.weight.mul_(0.1)
             self.net.out.bias.zero_()
 

@@ -25,18 +25,21 @@ class RenderGaussians(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, means, rotations, scales, opacities, sh, camera, settings):
-        arrays = [t.detach().cpu().numpy() for t in (means, rotations, scales, opacities, sh)]
+        arrays = [t.detach().float().cpu().numpy() for t in (means, rotations, scales, opacities, sh)]
         out = rendering.render_gaussians(*arrays, camera, **settings)
-        ctx.camera, ctx.settings, ctx.arrays = camera, settings, arrays
-        return tuple(torch.from_numpy(a) for a in (out.rgb, out.alpha, out.depth))
+        ctx.save_for_backward(means, rotations, scales, opacities, sh)  # autograd notices in-place edits
+        ctx.camera, ctx.settings = camera, settings
+        return tuple(torch.from_numpy(a).to(means.device) for a in (out.rgb, out.alpha, out.depth))
 
     @staticmethod
     def backward(ctx, grad_rgb, grad_alpha, grad_depth):
-        np_or_none = lambda g: None if g is None else g.detach().cpu().numpy()
-        grads = rendering.render_gaussians_backward(*ctx.arrays, ctx.camera, grad_rgb=np_or_none(grad_rgb),
-                                                    grad_alpha=np_or_none(grad_alpha),
+        inputs = ctx.saved_tensors
+        np_or_none = lambda g: None if g is None else g.detach().float().cpu().numpy()
+        grads = rendering.render_gaussians_backward(*(np_or_none(t) for t in inputs), ctx.camera,
+                                                    grad_rgb=np_or_none(grad_rgb), grad_alpha=np_or_none(grad_alpha),
                                                     grad_depth=np_or_none(grad_depth), **ctx.settings)
-        return (*(torch.from_numpy(grads[k]) for k in ("means", "rotations", "scales", "opacities", "sh")), None, None)
+        names = ("means", "rotations", "scales", "opacities", "sh")
+        return (*(torch.from_numpy(grads[k]).to(t.device, t.dtype) for k, t in zip(names, inputs)), None, None)
 
 
 def render(means, rotations, scales, opacities, sh, camera, **settings):

@@ -115,10 +115,11 @@ def fit_statistics(model, data: TrainingData):
     return model
 
 
-def init_model(data: TrainingData, integrator: str = "implicit_spring_damper") -> LatentDynamics:
+def init_model(data: TrainingData, integrator: str = "implicit_spring_damper", seed: int = 0) -> LatentDynamics:
     """The spring-damper model to train. By default with the implicit spring and damper and the
     clamped state (models/dynamics.py): with the paper's update some gains in [0, 4], and real
     mocap, drive trained models past float range (docs/dynamics-evaluation.md)."""
+    torch.manual_seed(seed)  # the initial weights: the same for either update
     model = LatentDynamics(latent_dim=data.space.projection.shape[0], frame_rate=30.0, integrator=integrator,
                            state_clip=STATE_CLIP).init_at_rest()
     with torch.no_grad():  # a gentle pose force to start with, so early long rollouts stay bounded
@@ -169,7 +170,7 @@ def train(data: TrainingData, curriculum: Curriculum = Curriculum(), progress=pr
     torch.manual_seed(curriculum.seed)
     rng = np.random.default_rng(curriculum.seed)
     generator = torch.Generator().manual_seed(curriculum.seed)
-    model = init_model(data) if model is None else model
+    model = init_model(data, seed=curriculum.seed) if model is None else model
     opt = torch.optim.Adam(model.parameters(), lr=curriculum.lr)
     history, skipped = [], 0
     started = time.perf_counter()
@@ -201,7 +202,6 @@ def fit_window(model, data: TrainingData, iterations: int = 2000, batch: int = 2
                progress=print):
     """Trains the stateless pose-window regressor (models/ablations.Window) by plain per-frame
     MSE on the training parts: it has no rollout to unroll, so it gets Adam at a higher rate."""
-    torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     windows = torch.cat([model.windows(torch.from_numpy(s.features[None]))[0, : s.split] for s in data.sequences])
     targets = torch.from_numpy(np.concatenate([s.latents[: s.split] for s in data.sequences]))
