@@ -1,11 +1,36 @@
 // Stage 1: each Gaussian's projection (project_one.hpp), its opacity-aware extent and culling.
 #include <atomic>
 #include <cmath>
+#include <string>
 
+#include "drape/error.hpp"
 #include "project_one.hpp"
 #include "stages.hpp"
 
 namespace drape::splat {
+namespace {
+
+void check_gaussian(const GaussianView& g, std::size_t i) {
+  for (int k = 0; k < 3; ++k) {
+    if (!std::isfinite(g.means[3 * i + k])) throw Error("Gaussian " + std::to_string(i) + ": its mean is not finite");
+    const float s = g.scales[3 * i + k];
+    if (!(s > 0) || !std::isfinite(s)) throw Error("Gaussian " + std::to_string(i) + ": its scales must be finite and positive");
+  }
+  float q2 = 0;
+  for (int k = 0; k < 4; ++k) {
+    const float q = g.rotations[4 * i + k];
+    if (!std::isfinite(q)) throw Error("Gaussian " + std::to_string(i) + ": its rotation is not finite");
+    q2 += q * q;
+  }
+  if (!(q2 > 1e-12f)) throw Error("Gaussian " + std::to_string(i) + ": its rotation quaternion is zero");
+  const float o = g.opacities[i];
+  if (!(o >= 0 && o <= 1)) throw Error("Gaussian " + std::to_string(i) + ": its opacity must lie in [0, 1]");
+  const std::size_t k = std::size_t(g.coefficients()) * 3;
+  for (std::size_t j = 0; j < k; ++j)
+    if (!std::isfinite(g.sh[k * i + j])) throw Error("Gaussian " + std::to_string(i) + ": its SH coefficients are not finite");
+}
+
+}  // namespace
 
 CameraConstants::CameraConstants(const PinholeCamera& c)
     : W(c.world_to_camera.topLeftCorner<3, 3>().cast<float>()),
@@ -40,9 +65,17 @@ Projected project(const GaussianView& g, const PinholeCamera& camera, bool antia
   const std::size_t coeffs = std::size_t(g.coefficients());
   constexpr std::size_t kChunk = 4096;
   std::atomic<std::size_t> visible{0};
-  parallel_for((n + kChunk - 1) / kChunk, threads, [&](std::size_t chunk, int) {
+  const std::size_t chunks = (n + kChunk - 1) / kChunk;
+  std::vector<std::string> errors(chunks);  // the first bad Gaussian of each chunk
+  parallel_for(chunks, threads, [&](std::size_t chunk, int) {
     std::size_t seen = 0;
     for (std::size_t i = chunk * kChunk; i < std::min(n, (chunk + 1) * kChunk); ++i) {
+      try {
+        check_gaussian(g, i);
+      } catch (const Error& e) {
+        errors[chunk] = e.what();
+        return;
+      }
       const ProjectedOne<float> one = project_one(&g.means[3 * i], &g.rotations[4 * i], &g.scales[3 * i],
                                                   g.opacities[i], &g.sh[coeffs * 3 * i], g.sh_degree, cam,
                                                   kDilation, antialiased);
@@ -62,6 +95,8 @@ Projected project(const GaussianView& g, const PinholeCamera& camera, bool antia
     }
     visible += seen;
   });
+  for (const std::string& e : errors)
+    if (!e.empty()) throw Error(e);
   p.visible = visible;
   return p;
 }

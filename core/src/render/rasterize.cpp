@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <cmath>
 #include <limits>
+#include <memory>
 
 #include "stages.hpp"
 
@@ -29,7 +30,7 @@ struct alignas(64) TileState {
 // One tile, front to back. The occluder test and the trace for the backward pass are compiled
 // in only where used: they cost the loop two loads and a store per pixel.
 template <bool Occluded, bool Traced>
-void blend_tile(std::size_t tile, const TileBins& bins, const std::vector<Packed>& packed, const PinholeCamera& cam,
+void blend_tile(std::size_t tile, const TileBins& bins, const Packed* packed, const PinholeCamera& cam,
                 const RenderOptions& options, RenderImage& out, Trace* trace) {
   const int W = cam.width, H = cam.height;
   const float inf = std::numeric_limits<float>::infinity();
@@ -114,7 +115,7 @@ void blend_tile(std::size_t tile, const TileBins& bins, const std::vector<Packed
 void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& cam, const RenderOptions& options,
                int threads, RenderImage& out, Trace* trace) {
   const std::size_t tiles = std::size_t(bins.tiles_x) * bins.tiles_y, n = p.extent_x.size();
-  std::vector<Packed> packed(n);
+  const auto packed = std::make_unique_for_overwrite<Packed[]>(n);  // every entry written below
   constexpr std::size_t kChunk = 16384;
   parallel_for((n + kChunk - 1) / kChunk, threads, [&](std::size_t chunk, int) {
     for (std::size_t i = chunk * kChunk; i < std::min(n, (chunk + 1) * kChunk); ++i)
@@ -124,7 +125,7 @@ void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& ca
   const auto blend = options.occluder_depth.empty() ? (trace ? blend_tile<false, true> : blend_tile<false, false>)
                                                      : (trace ? blend_tile<true, true> : blend_tile<true, false>);
   parallel_for(tiles, threads,
-               [&](std::size_t tile, int) { blend(tile, bins, packed, cam, options, out, trace); });
+               [&](std::size_t tile, int) { blend(tile, bins, packed.get(), cam, options, out, trace); });
 }
 
 }  // namespace drape::splat

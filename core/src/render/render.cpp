@@ -1,4 +1,5 @@
-// render_gaussians: checks the inputs, then runs project -> bin_tiles -> rasterize.
+// render_gaussians: checks the inputs' sizes and the camera, then runs project (which checks
+// each Gaussian's values) -> bin_tiles -> rasterize.
 #include <Eigen/LU>
 #include <cmath>
 #include <sstream>
@@ -11,35 +12,13 @@
 namespace drape {
 namespace {
 
-std::string index_of(std::size_t i) { return "Gaussian " + std::to_string(i); }
-
 // The threads asked for (0: all the hardware has), at most 4 per hardware thread.
 int worker_count(const RenderOptions& o) {
   const int hardware = int(std::max(1u, std::thread::hardware_concurrency()));
   return o.threads > 0 ? std::min(o.threads, 4 * hardware) : hardware;
 }
 
-void check_gaussian(const GaussianView& g, std::size_t i) {
-  for (int k = 0; k < 3; ++k) {
-    if (!std::isfinite(g.means[3 * i + k])) throw Error(index_of(i) + ": its mean is not finite");
-    const float s = g.scales[3 * i + k];
-    if (!(s > 0) || !std::isfinite(s)) throw Error(index_of(i) + ": its scales must be finite and positive");
-  }
-  float q2 = 0;
-  for (int k = 0; k < 4; ++k) {
-    const float q = g.rotations[4 * i + k];
-    if (!std::isfinite(q)) throw Error(index_of(i) + ": its rotation is not finite");
-    q2 += q * q;
-  }
-  if (!(q2 > 1e-12f)) throw Error(index_of(i) + ": its rotation quaternion is zero");
-  const float o = g.opacities[i];
-  if (!(o >= 0 && o <= 1)) throw Error(index_of(i) + ": its opacity must lie in [0, 1]");
-  const std::size_t k = std::size_t(g.coefficients()) * 3;
-  for (std::size_t j = 0; j < k; ++j)
-    if (!std::isfinite(g.sh[k * i + j])) throw Error(index_of(i) + ": its SH coefficients are not finite");
-}
-
-void check_gaussians(const GaussianView& g, int threads) {
+void check_sizes(const GaussianView& g) {
   const std::size_t n = g.size();
   if (g.sh_degree < 0 || g.sh_degree > 3) throw Error("SH degree must be 0 to 3, not " + std::to_string(g.sh_degree));
   if (g.means.size() != 3 * n || g.rotations.size() != 4 * n || g.scales.size() != 3 * n ||
@@ -49,19 +28,7 @@ void check_gaussians(const GaussianView& g, int threads) {
                 " rotations, " + std::to_string(g.scales.size() / 3) + " scales, SH for " +
                 std::to_string(g.sh.size() / (std::size_t(g.coefficients()) * 3)));
   if (n > (std::size_t(1) << 31)) throw Error("more than 2^31 Gaussians");
-  // In chunks on the threads, each checked in order: the error names the first bad Gaussian.
-  constexpr std::size_t kChunk = 1 << 16;
-  const std::size_t chunks = (n + kChunk - 1) / kChunk;
-  std::vector<std::string> errors(chunks);
-  splat::parallel_for(chunks, threads, [&](std::size_t c, int) {
-    try {
-      for (std::size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i) check_gaussian(g, i);
-    } catch (const Error& e) {
-      errors[c] = e.what();
-    }
-  });
-  for (const std::string& e : errors)
-    if (!e.empty()) throw Error(e);
+  // Each Gaussian's own values are checked as it is projected (splat::project).
 }
 
 void check_camera(const PinholeCamera& c, const RenderOptions& o) {
@@ -101,7 +68,7 @@ struct Prepared {
 Prepared prepare(const GaussianView& gaussians, const PinholeCamera& camera, const RenderOptions& options,
                  std::size_t extra_per_gaussian) {
   const int threads = worker_count(options);
-  check_gaussians(gaussians, threads);
+  check_sizes(gaussians);
   check_camera(camera, options);
   const std::size_t n = gaussians.size(), pixels = std::size_t(camera.width) * camera.height;
   // Per Gaussian: projected (10 floats, two extents), its packed copy for blending (64 bytes),

@@ -26,6 +26,8 @@ struct Projected {
   std::size_t visible = 0;
 };
 
+// Checks each Gaussian's values as it goes, in the same pass: throws drape::Error naming the
+// first bad one.
 Projected project(const GaussianView& g, const PinholeCamera& camera, bool antialiased, int threads);
 
 // Gaussians per tile, each tile's list front to back (tiles.cpp).
