@@ -110,14 +110,24 @@ void write_layers(const std::string& path, const FloatArray& rgb, const std::opt
   write_image(path, img, layers);
 }
 
+// Binds a call whose leading arguments are the Gaussians, the camera and the render options.
+template <class F, class... More>
+void def_render_call(py::module_& m, const char* name, F&& f, const char* doc, More&&... more) {
+  m.def(name, std::forward<F>(f), py::arg("means"), py::arg("rotations"), py::arg("scales"), py::arg("opacities"),
+        py::arg("sh"), py::arg("K"), py::arg("world_to_camera"), py::arg("width"), py::arg("height"),
+        py::arg("near") = 0.01, py::arg("background") = std::array<float, 3>{0, 0, 0}, py::arg("antialiased") = false,
+        py::arg("occluder_depth") = py::none(), py::arg("threads") = 0,
+        py::arg("memory_limit") = std::size_t(8) << 30, std::forward<More>(more)..., doc);
+}
+
 }  // namespace
 
 void bind_render(py::module_& m) {
   m.def("write_image", &write_layers, py::arg("path"), py::arg("rgb"), py::arg("alpha") = py::none(),
         py::arg("depth") = py::none(), py::arg("median_depth") = py::none(),
         "Writes a rendered image through OpenImageIO: .png (RGB or RGBA, 8-bit) or .exr (float, with depth layers).");
-  m.def(
-      "render_gaussians",
+  def_render_call(
+      m, "render_gaussians",
       [](const FloatArray& means, const FloatArray& rotations, const FloatArray& scales, const FloatArray& opacities,
          const FloatArray& sh, const DoubleArray& K, const DoubleArray& world_to_camera, int width, int height,
          double near, std::array<float, 3> background, bool antialiased, const std::optional<FloatArray>& occluder_depth,
@@ -140,13 +150,9 @@ void bind_render(py::module_& m) {
         out["memory_bytes"] = img.memory_bytes;
         return out;
       },
-      py::arg("means"), py::arg("rotations"), py::arg("scales"), py::arg("opacities"), py::arg("sh"), py::arg("K"),
-      py::arg("world_to_camera"), py::arg("width"), py::arg("height"), py::arg("near") = 0.01,
-      py::arg("background") = std::array<float, 3>{0, 0, 0}, py::arg("antialiased") = false,
-      py::arg("occluder_depth") = py::none(), py::arg("threads") = 0, py::arg("memory_limit") = std::size_t(8) << 30,
       "Renders 3D Gaussians (core/include/drape/render/splat.hpp): a dict of rgb, alpha, depth, median_depth and stats.");
-  m.def(
-      "render_gaussians_backward",
+  def_render_call(
+      m, "render_gaussians_backward",
       [](const FloatArray& means, const FloatArray& rotations, const FloatArray& scales, const FloatArray& opacities,
          const FloatArray& sh, const DoubleArray& K, const DoubleArray& world_to_camera, int width, int height,
          double near, std::array<float, 3> background, bool antialiased, const std::optional<FloatArray>& occluder_depth,
@@ -177,12 +183,8 @@ void bind_render(py::module_& m) {
         out["memory_bytes"] = r.memory_bytes;
         return out;
       },
-      py::arg("means"), py::arg("rotations"), py::arg("scales"), py::arg("opacities"), py::arg("sh"), py::arg("K"),
-      py::arg("world_to_camera"), py::arg("width"), py::arg("height"), py::arg("near") = 0.01,
-      py::arg("background") = std::array<float, 3>{0, 0, 0}, py::arg("antialiased") = false,
-      py::arg("occluder_depth") = py::none(), py::arg("threads") = 0, py::arg("memory_limit") = std::size_t(8) << 30,
-      py::arg("grad_rgb") = py::none(), py::arg("grad_alpha") = py::none(), py::arg("grad_depth") = py::none(),
-      "Gradients of a loss through render_gaussians from its image gradients: a dict shaped as the inputs.");
+      "Gradients of a loss through render_gaussians from its image gradients: a dict shaped as the inputs.",
+      py::arg("grad_rgb") = py::none(), py::arg("grad_alpha") = py::none(), py::arg("grad_depth") = py::none());
 }
 
 }  // namespace drape

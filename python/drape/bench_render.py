@@ -4,16 +4,14 @@ plus backward, at the paper's quarter resolution and at 512 x 512."""
 from __future__ import annotations
 
 import platform
-import time
 from types import SimpleNamespace
 
 import numpy as np
 import torch
 
 from . import _core, character, rendering
+from .bench import THREADS, _best_time
 from .models import splatting
-
-THREADS = 2
 RESOLUTIONS = ((1334, 1152), (512, 512))
 
 
@@ -73,14 +71,8 @@ def frontal_camera(width: int, height: int) -> SimpleNamespace:
                            width=width, height=height)
 
 
-def _best(fn, repeats: int) -> float:
-    fn()
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return best * 1e3
+def _best_ms(fn, repeats: int) -> float:
+    return 1e3 * _best_time(fn, repeats)
 
 
 def bench_render(quick: bool = False, n: int = 262144) -> dict:
@@ -95,8 +87,8 @@ def bench_render(quick: bool = False, n: int = 262144) -> dict:
         cam = frontal_camera(width, height)
         image = rendering.render_gaussians(*scene, cam, threads=THREADS)
         grad = np.ones((height, width, 3), np.float32) / (3 * width * height)  # of rgb.mean(), as the peer's
-        forward = _best(lambda: rendering.render_gaussians(*scene, cam, threads=THREADS), repeats)
-        both = _best(lambda: (rendering.render_gaussians(*scene, cam, threads=THREADS),
+        forward = _best_ms(lambda: rendering.render_gaussians(*scene, cam, threads=THREADS), repeats)
+        both = _best_ms(lambda: (rendering.render_gaussians(*scene, cam, threads=THREADS),
                               rendering.render_gaussians_backward(*scene, cam, grad_rgb=grad, threads=THREADS)), repeats)
 
         def torch_forward():
@@ -108,7 +100,7 @@ def bench_render(quick: bool = False, n: int = 262144) -> dict:
             rgb = splatting.render_reference(*leaves, cam)[0]
             rgb.mean().backward()
 
-        t_forward, t_both = _best(torch_forward, 1), _best(torch_both, 1)
+        t_forward, t_both = _best_ms(torch_forward, 1), _best_ms(torch_both, 1)
         out["resolutions"][f"{width}x{height}"] = {
             "visible": image.visible, "intersections": image.intersections, "coverage": float(image.alpha.mean()),
             "drape_forward_ms": forward, "drape_forward_backward_ms": both,

@@ -31,8 +31,7 @@ def markdown(results: dict, command: str, strip: str | None = None) -> str:
               "error no method can remove: the frontal view sees which way the character faces, which the pose "
               "features leave out by design (they must not depend on it), so mid-turn frames are a guess for all.", "",
               "Latent MSE (lower is better):", ""]
-    constant = [STATIC, HELD]
-    order = [m for m in methods] + constant
+    order = methods + [STATIC, HELD]
     lines += _table(["method", *captures, "mean"],
                     [[m, *(_num(r["mse"][m]) for r in held),
                       _num(sum(r["mse"][m] for r in held) / len(held))] for m in order])
