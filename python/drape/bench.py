@@ -55,7 +55,7 @@ def _torch_variants(model: LatentDynamics, quick: bool):
 def bench_dynamics(frames: int = 2000, quick: bool = False) -> dict:
     torch.set_num_threads(THREADS)
     torch.manual_seed(0)
-    model = LatentDynamics().init_at_rest().eval()
+    model = LatentDynamics().init_at_rest().round_weights_to_bfloat16().eval()
     core = model.to_core()
     features = _features(frames)
     repeats = 2 if quick else 5

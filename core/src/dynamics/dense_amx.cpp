@@ -1,6 +1,9 @@
 #include "dense_amx.hpp"
 
-#include <cstring>
+#include <algorithm>
+#include <vector>
+
+#include "drape/dynamics/dense_kernel.hpp"
 
 #if defined(__AMX_BF16__) && defined(__AMX_TILE__) && defined(__AVX512BF16__)
 #define DRAPE_HAVE_AMX 1
@@ -22,20 +25,6 @@ struct TileConfig {
   std::uint16_t colsb[16] = {};
   std::uint8_t rows[16] = {};
 };
-
-std::uint16_t to_bf16(float f) {  // round to nearest even, as vcvtneps2bf16
-  std::uint32_t u;
-  std::memcpy(&u, &f, 4);
-  u += 0x7FFF + ((u >> 16) & 1);
-  return std::uint16_t(u >> 16);
-}
-
-float from_bf16(std::uint16_t h) {
-  const std::uint32_t u = std::uint32_t(h) << 16;
-  float f;
-  std::memcpy(&f, &u, 4);
-  return f;
-}
 
 // x rows (up to 16) as bf16 high and low parts, [row][k], zero-padded to 32 * k_tiles.
 void split_rows(const float* x, int ldx, int rows, int in, int k_pad, std::uint16_t* hi, std::uint16_t* lo) {
@@ -69,53 +58,74 @@ bool available() {
   return ok;
 }
 
-PackedWeights pack(const MatrixRM& weight, Eigen::Index col0, Eigen::Index cols) {
-  PackedWeights p;
-  const int in = int(cols), out = int(weight.rows());
-  p.k_tiles = (in + 31) / 32;
-  p.n_tiles = (out + 15) / 16;
-  const std::size_t tile = 16 * 16 * 2;
-  p.hi.assign(tile * p.k_tiles * p.n_tiles, 0);
-  p.lo.assign(p.hi.size(), 0);
-  for (int n = 0; n < out; ++n)
-    for (int k = 0; k < in; ++k) {
-      const float w = weight(n, col0 + k);
-      const std::size_t at = (std::size_t(n / 16) * p.k_tiles + k / 32) * tile + std::size_t((k % 32) / 2) * 32 +
-                             std::size_t(n % 16) * 2 + k % 2;
-      p.hi[at] = to_bf16(w);
-      p.lo[at] = to_bf16(w - from_bf16(p.hi[at]));
+// Two 16-column blocks of y at a time, in the 2 x 2 pattern that keeps four independent tile
+// products in flight (tiles are not renamed, so a product waits on the one before it into the
+// same accumulator): tmm0, tmm1 += x_hi W^T and tmm2, tmm3 += x_lo W^T for the two blocks; tmm4,
+// tmm5: x high, low (m x 32 bf16); tmm6, tmm7: the blocks' W^T (high, then low parts).
+template <int BLOCKS>
+void blocks(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int nt0, const std::uint16_t* a_hi,
+            const std::uint16_t* a_lo, int k_pad, float* c, int ldy, float* low_sum) {
+  constexpr std::size_t kTile = 16 * 16 * 2;
+  const auto b = [&](int block, int kt) { return (std::size_t(nt0 + block) * k_tiles + kt) * kTile; };
+  _tile_loadd(0, c, ldy * 4);
+  _tile_zero(2);
+  if constexpr (BLOCKS == 2) {
+    _tile_loadd(1, c + 16, ldy * 4);
+    _tile_zero(3);
+  }
+  for (int kt = 0; kt < k_tiles; ++kt) {
+    _tile_loadd(4, a_hi + 32 * kt, k_pad * 2);
+    _tile_loadd(5, a_lo + 32 * kt, k_pad * 2);
+    _tile_loadd(6, hi + b(0, kt), 64);
+    if constexpr (BLOCKS == 2) _tile_loadd(7, hi + b(1, kt), 64);
+    _tile_dpbf16ps(0, 4, 6);
+    _tile_dpbf16ps(2, 5, 6);
+    if constexpr (BLOCKS == 2) {
+      _tile_dpbf16ps(1, 4, 7);
+      _tile_dpbf16ps(3, 5, 7);
     }
-  return p;
+    if (lo) {  // x_hi W_lo, into the low sums
+      _tile_loadd(6, lo + b(0, kt), 64);
+      if constexpr (BLOCKS == 2) _tile_loadd(7, lo + b(1, kt), 64);
+      _tile_dpbf16ps(2, 4, 6);
+      if constexpr (BLOCKS == 2) _tile_dpbf16ps(3, 4, 7);
+    }
+  }
+  _tile_stored(0, c, ldy * 4);
+  _tile_stored(2, low_sum, 32 * 4);
+  if constexpr (BLOCKS == 2) {
+    _tile_stored(1, c + 16, ldy * 4);
+    _tile_stored(3, low_sum + 16, 32 * 4);
+  }
 }
 
-void apply(const PackedWeights& w, const float* x, int ldx, int rows, int in, float* y, int ldy) {
-  const int k_pad = 32 * w.k_tiles;
+void apply(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int n_tiles, const float* x, int ldx,
+           int rows, int in, float* y, int ldy) {
+  const int k_pad = 32 * k_tiles;
   thread_local std::vector<std::uint16_t> a_hi, a_lo;
   a_hi.resize(std::size_t(16) * k_pad);
   a_lo.resize(a_hi.size());
-  const std::size_t tile = 16 * 16 * 2;
+  alignas(64) float low_sum[16 * 32];
   for (int r0 = 0; r0 < rows; r0 += 16) {
     const int m = std::min(16, rows - r0);
     split_rows(x + std::size_t(r0) * ldx, ldx, m, in, k_pad, a_hi.data(), a_lo.data());
     TileConfig cfg;
-    // tmm0: C (m x 16 fp32); tmm1, tmm2: A high, low (m x 32 bf16); tmm3, tmm4: B high, low.
-    for (int t : {0, 1, 2}) cfg.rows[t] = std::uint8_t(m), cfg.colsb[t] = 64;
-    for (int t : {3, 4}) cfg.rows[t] = 16, cfg.colsb[t] = 64;
+    for (int t = 0; t < 6; ++t) cfg.rows[t] = std::uint8_t(m), cfg.colsb[t] = 64;
+    for (int t : {6, 7}) cfg.rows[t] = 16, cfg.colsb[t] = 64;
     _tile_loadconfig(&cfg);
-    for (int nt = 0; nt < w.n_tiles; ++nt) {
-      float* c = y + std::size_t(r0) * ldy + 16 * nt;
-      _tile_loadd(0, c, ldy * 4);
-      for (int kt = 0; kt < w.k_tiles; ++kt) {
-        const std::size_t b = (std::size_t(nt) * w.k_tiles + kt) * tile;
-        _tile_loadd(1, a_hi.data() + 32 * kt, k_pad * 2);
-        _tile_loadd(2, a_lo.data() + 32 * kt, k_pad * 2);
-        _tile_loadd(3, w.hi.data() + b, 64);
-        _tile_loadd(4, w.lo.data() + b, 64);
-        _tile_dpbf16ps(0, 1, 3);
-        _tile_dpbf16ps(0, 1, 4);
-        _tile_dpbf16ps(0, 2, 3);
+    float* c = y + std::size_t(r0) * ldy;
+    for (int nt = 0; nt < n_tiles; nt += 2) {
+      const int width = std::min(2, n_tiles - nt);
+      if (width == 2) {
+        blocks<2>(hi, lo, k_tiles, nt, a_hi.data(), a_lo.data(), k_pad, c + 16 * nt, ldy, low_sum);
+      } else {
+        blocks<1>(hi, lo, k_tiles, nt, a_hi.data(), a_lo.data(), k_pad, c + 16 * nt, ldy, low_sum);
       }
-      _tile_stored(0, c, ldy * 4);
+      for (int r = 0; r < m; ++r) {
+        float* row = c + std::size_t(r) * ldy + 16 * nt;
+        for (int j = 0; j < 16 * width; j += 16)
+          _mm512_storeu_ps(row + j, _mm512_add_ps(_mm512_loadu_ps(row + j), _mm512_load_ps(low_sum + 32 * r + j)));
+      }
     }
     _tile_release();
   }
@@ -124,8 +134,7 @@ void apply(const PackedWeights& w, const float* x, int ldx, int rows, int in, fl
 #else
 
 bool available() { return false; }
-PackedWeights pack(const MatrixRM&, Eigen::Index, Eigen::Index) { return {}; }
-void apply(const PackedWeights&, const float*, int, int, int, float*, int) {}
+void apply(const std::uint16_t*, const std::uint16_t*, int, int, const float*, int, int, int, float*, int) {}
 
 #endif
 

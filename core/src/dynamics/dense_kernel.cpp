@@ -1,34 +1,65 @@
 #include "drape/dynamics/dense_kernel.hpp"
 
-#include "dense_amx.hpp"
-
 #include <algorithm>
 #include <array>
 #include <cstring>
+
+#include "dense_amx.hpp"
 
 #ifdef __AVX512F__
 #include <immintrin.h>
 #endif
 
 namespace drape {
+
+std::uint16_t to_bf16(float x) {
+  std::uint32_t u;
+  std::memcpy(&u, &x, 4);
+  u += 0x7FFF + ((u >> 16) & 1);
+  return std::uint16_t(u >> 16);
+}
+
+float from_bf16(std::uint16_t h) {
+  const std::uint32_t u = std::uint32_t(h) << 16;
+  float f;
+  std::memcpy(&f, &u, 4);
+  return f;
+}
+
 namespace {
+
+constexpr int kPairWidth = 32;  // bf16 values per input pair of a panel: 16 columns x 2 inputs
 
 #ifdef __AVX512F__
 using V = __m512;
+inline V zero() { return _mm512_setzero_ps(); }
 inline V load(const float* p) { return _mm512_loadu_ps(p); }
 inline void store(float* p, V v) { _mm512_storeu_ps(p, v); }
+inline V add(V a, V b) { return _mm512_add_ps(a, b); }
 inline V fma(V a, V b, V c) { return _mm512_fmadd_ps(a, b, c); }
 inline V broadcast(float x) { return _mm512_set1_ps(x); }
+// One input pair of a panel: the 16 columns' weights for the even and for the odd input, as fp32.
+inline void widen(const std::uint16_t* p, V& even, V& odd) {
+  const __m512i w = _mm512_loadu_si512(p);
+  even = _mm512_castsi512_ps(_mm512_slli_epi32(w, 16));
+  odd = _mm512_castsi512_ps(_mm512_and_si512(w, _mm512_set1_epi32(int(0xFFFF0000u))));
+}
+inline void prefetch(const std::uint16_t* p) { _mm_prefetch(reinterpret_cast<const char*>(p), _MM_HINT_T0); }
 #else
 struct V {
   float v[16];
 };
+inline V zero() { return V{}; }
 inline V load(const float* p) {
   V r;
   std::memcpy(r.v, p, sizeof r.v);
   return r;
 }
 inline void store(float* p, V v) { std::memcpy(p, v.v, sizeof v.v); }
+inline V add(V a, V b) {
+  for (int i = 0; i < 16; ++i) a.v[i] += b.v[i];
+  return a;
+}
 inline V fma(V a, V b, V c) {
   for (int i = 0; i < 16; ++i) c.v[i] += a.v[i] * b.v[i];
   return c;
@@ -38,75 +69,112 @@ inline V broadcast(float x) {
   std::fill(r.v, r.v + 16, x);
   return r;
 }
+inline void widen(const std::uint16_t* p, V& even, V& odd) {
+  for (int i = 0; i < 16; ++i) even.v[i] = from_bf16(p[2 * i]), odd.v[i] = from_bf16(p[2 * i + 1]);
+}
+inline void prefetch(const std::uint16_t*) {}
 #endif
 
-// ROWS batch rows x COLS groups of 16 columns; `block` holds row i of the COLS groups at
-// block + i * 16 * COLS, one linear stream for the prefetchers.
-template <int ROWS, int COLS>
-void tile(const float* x, int ldx, int in, const float* block, float* y, int ldy) {
-  V acc[ROWS][COLS];
-  for (int r = 0; r < ROWS; ++r)
-    for (int c = 0; c < COLS; ++c) acc[r][c] = load(y + r * ldy + 16 * c);
-  for (int i = 0; i < in; ++i) {
-    const float* row = block + std::size_t(i) * 16 * COLS;
-#ifdef __AVX512F__
-    _mm_prefetch(reinterpret_cast<const char*>(row + 32 * 16 * COLS), _MM_HINT_T0);
-#endif
-    V w[COLS];
-    for (int c = 0; c < COLS; ++c) w[c] = load(row + 16 * c);
-    for (int r = 0; r < ROWS; ++r) {
-      const V xi = broadcast(x[r * ldx + i]);
-      for (int c = 0; c < COLS; ++c) acc[r][c] = fma(xi, w[c], acc[r][c]);
+// acc[r][0..1] += x[r][2p], x[r][2p+1] times input pair p of a panel (16 columns each).
+template <int ROWS, int STRIDE>
+inline void pair_fma(const float* x, int ldx, int p, const std::uint16_t* w, V* acc) {
+  V even, odd;
+  widen(w + std::size_t(p) * kPairWidth, even, odd);
+  for (int r = 0; r < ROWS; ++r) {
+    const float* xr = x + std::size_t(r) * ldx + 2 * p;
+    acc[r * STRIDE] = fma(broadcast(xr[0]), even, acc[r * STRIDE]);
+    acc[r * STRIDE + 1] = fma(broadcast(xr[1]), odd, acc[r * STRIDE + 1]);
+  }
+}
+
+// ROWS batch rows through one panel (16 columns): y += x * W^T. The panel's input pairs are one
+// linear stream. Each row sums into 2U accumulators, two pairs at a time, enough chains to hide
+// the FMA latency at one row; the order is the same for any ROWS, so a row's numbers do not
+// depend on the rows beside it.
+template <int ROWS, bool LO>
+void panel(const float* x, int ldx, int in, const std::uint16_t* hi, const std::uint16_t* lo, float* y, int ldy) {
+  constexpr int U = 2;
+  constexpr int S = 2 * U;    // accumulators per row
+  constexpr int kAhead = 16;  // pairs (cache lines) prefetched ahead of use
+  V acc[ROWS * S];
+  for (V& a : acc) a = zero();
+  const int pairs = in / 2;
+  int p = 0;
+  for (; p + U <= pairs; p += U) {
+#pragma GCC unroll 4
+    for (int u = 0; u < U; ++u) {
+      prefetch(hi + std::size_t(p + u + kAhead) * kPairWidth);
+      pair_fma<ROWS, S>(x, ldx, p + u, hi, acc + 2 * u);
+      if constexpr (LO) {
+        prefetch(lo + std::size_t(p + u + kAhead) * kPairWidth);
+        pair_fma<ROWS, S>(x, ldx, p + u, lo, acc + 2 * u);
+      }
     }
   }
-  for (int r = 0; r < ROWS; ++r)
-    for (int c = 0; c < COLS; ++c) store(y + r * ldy + 16 * c, acc[r][c]);
+  for (; p < pairs; ++p) {
+    pair_fma<ROWS, S>(x, ldx, p, hi, acc);
+    if constexpr (LO) pair_fma<ROWS, S>(x, ldx, p, lo, acc);
+  }
+  if (in % 2) {  // the last input alone: its pair's odd half is padding and x has no value there
+    for (const std::uint16_t* w : {hi, lo}) {
+      if (!LO && w == lo) break;
+      V even, odd;
+      widen(w + std::size_t(pairs) * kPairWidth, even, odd);
+      for (int r = 0; r < ROWS; ++r) acc[r * S] = fma(broadcast(x[std::size_t(r) * ldx + in - 1]), even, acc[r * S]);
+    }
+  }
+  for (int r = 0; r < ROWS; ++r) {
+    V sum = load(y + std::size_t(r) * ldy);
+    for (int a = 0; a < S; ++a) sum = add(sum, acc[r * S + a]);
+    store(y + std::size_t(r) * ldy, sum);
+  }
 }
 
-using TileFn = void (*)(const float*, int, int, const float*, float*, int);
+using PanelFn = void (*)(const float*, int, int, const std::uint16_t*, const std::uint16_t*, float*, int);
 
-template <int R>
-constexpr std::array<TileFn, 4> row_of_tiles() {
-  return {&tile<R, 1>, &tile<R, 2>, &tile<R, 3>, &tile<R, 4>};
+template <bool LO>
+constexpr std::array<PanelFn, 4> panels_by_rows() {
+  return {&panel<1, LO>, &panel<2, LO>, &panel<3, LO>, &panel<4, LO>};
 }
 
-constexpr std::array<std::array<TileFn, 4>, 4> kTiles{row_of_tiles<1>(), row_of_tiles<2>(), row_of_tiles<3>(),
-                                                       row_of_tiles<4>()};
+constexpr std::array<std::array<PanelFn, 4>, 2> kPanels{panels_by_rows<false>(), panels_by_rows<true>()};
 
 }  // namespace
 
 PackedDense::PackedDense(const MatrixRM& weight, Eigen::Index col0, Eigen::Index cols, const Eigen::VectorXf& bias)
-    : in_(int(cols)), out_(int(weight.rows())), padded_((int(weight.rows()) + 15) / 16 * 16) {
-  panels_.assign(std::size_t(padded_) * in_, 0.0f);
-  // Blocks of 64 columns (the last may be narrower), each stored row by row.
-  for (int o = 0; o < out_; ++o) {
-    const int block = o / 64, width = std::min(64, padded_ - 64 * block);
-    for (int i = 0; i < in_; ++i)
-      panels_[std::size_t(block) * 64 * in_ + std::size_t(i) * width + o % 64] = weight(o, col0 + i);
-  }
+    : in_(int(cols)), out_(int(weight.rows())), padded_((int(weight.rows()) + 15) / 16 * 16), k_tiles_((int(cols) + 31) / 32) {
+  const std::size_t panel_size = std::size_t(16) * k_tiles_ * kPairWidth;
+  hi_.assign(panel_size * (padded_ / 16), 0);
+  std::vector<std::uint16_t> lo(hi_.size(), 0);
+  bool exact = true;
+  for (int o = 0; o < out_; ++o)
+    for (int i = 0; i < in_; ++i) {
+      const float w = weight(o, col0 + i);
+      const std::size_t at = std::size_t(o / 16) * panel_size + std::size_t(i / 2) * kPairWidth + (o % 16) * 2 + i % 2;
+      hi_[at] = to_bf16(w);
+      lo[at] = to_bf16(w - from_bf16(hi_[at]));
+      exact = exact && lo[at] == 0;
+    }
+  if (!exact) lo_ = std::move(lo);
   bias_.assign(padded_, 0.0f);
   for (int o = 0; o < bias.size(); ++o) bias_[o] = bias[o];
-  if (amx::available()) amx_ = std::make_shared<const amx::PackedWeights>(amx::pack(weight, col0, cols));
 }
 
 void PackedDense::apply(const float* x, int ldx, int rows, float* y, int ldy, bool accumulate) const {
   if (!accumulate)
     for (int r = 0; r < rows; ++r) std::memcpy(y + std::size_t(r) * ldy, bias_.data(), sizeof(float) * padded_);
-  if (amx_ && rows >= amx::kMinRows) {
-    amx::apply(*amx_, x, ldx, rows, in_, y, ldy);
+  const std::uint16_t* lo = lo_.empty() ? nullptr : lo_.data();
+  if (rows >= amx::kMinRows && amx::available()) {
+    amx::apply(hi_.data(), lo, k_tiles_, padded_ / 16, x, ldx, rows, in_, y, ldy);
     return;
   }
-  const int panels = padded_ / 16;
-  // Column blocks outside, rows inside: one block of weights (in x 64) serves every row while
-  // it is in cache.
-  for (int p0 = 0; p0 < panels; p0 += 4) {
-    const int np = std::min(4, panels - p0);
-    for (int r0 = 0; r0 < rows; r0 += 4) {
-      const int nr = std::min(4, rows - r0);
-      kTiles[nr - 1][np - 1](x + std::size_t(r0) * ldx, ldx, in_, panels_.data() + std::size_t(p0) * 16 * in_,
-                             y + std::size_t(r0) * ldy + 16 * p0, ldy);
-    }
-  }
+  const std::size_t panel_size = std::size_t(16) * k_tiles_ * kPairWidth;
+  const auto& by_rows = kPanels[lo != nullptr];
+  // Panels outside, rows inside: a panel's weights serve every row while they are in cache.
+  for (int p = 0; p < padded_ / 16; ++p)
+    for (int r0 = 0; r0 < rows; r0 += 4)
+      by_rows[std::min(4, rows - r0) - 1](x + std::size_t(r0) * ldx, ldx, in_, hi_.data() + p * panel_size,
+                                          lo ? lo + p * panel_size : nullptr, y + std::size_t(r0) * ldy + 16 * p, ldy);
 }
 
 }  // namespace drape

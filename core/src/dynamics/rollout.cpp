@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
+#include <cstdint>
 #include <cmath>
 #include <exception>
 #include <mutex>
@@ -70,6 +72,14 @@ Eigen::ArrayXf softplus(const Eigen::ArrayXf& x) {
 void gelu(Buffer& x, std::size_t n) {
   auto a = Eigen::Map<Eigen::ArrayXf>(x.data(), Eigen::Index(n));
   a = 0.5f * a * (1.0f + (a * float(M_SQRT1_2)).erf());
+}
+
+// No NaN or infinity among n floats: an exponent test the compiler vectorizes (Eigen's
+// allFinite() compares element by element, a few percent of a batch-16 step).
+bool all_finite(const float* p, std::size_t n) {
+  std::uint32_t bad = 0;
+  for (std::size_t i = 0; i < n; ++i) bad |= (std::bit_cast<std::uint32_t>(p[i]) & 0x7F800000u) == 0x7F800000u;
+  return !bad;
 }
 
 void check_inputs(const DynamicsModel& model, const MatrixRM& features, int feature_batch, int frames,
@@ -243,7 +253,7 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
           vk.array() += (ap * g - ad * c * vk.array() - as * kappa * (zk - z_ref).array()) / m;
         zk += vk;
       }
-      if (!z.allFinite() || !v.allFinite()) {
+      if (!all_finite(z.data(), z.size()) || !all_finite(v.data(), v.size())) {
         if (worker == 0) {
           for (int k = 0; k < K; ++k)
             if (!z.row(k).allFinite() || !v.row(k).allFinite()) {

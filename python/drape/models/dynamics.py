@@ -64,6 +64,18 @@ class LatentRollout(nn.Module):
              spring: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
         raise NotImplementedError
 
+    @torch.no_grad()
+    def round_weights_to_bfloat16(self):
+        """Rounds every linear layer's weights to the nearest bfloat16 value (kept as float32;
+        biases unchanged). The core then streams 2 bytes per weight instead of 4 and still uses
+        each weight exactly, so it rolls out the same numbers as this module at twice the
+        speed (core/include/drape/dynamics/dense_kernel.hpp). Trained and shipped models are
+        rounded; the change is about 0.2 % per weight."""
+        for layer in self.modules():
+            if isinstance(layer, nn.Linear):
+                layer.weight.copy_(layer.weight.to(torch.bfloat16).float())
+        return self
+
     def standardize(self, features: torch.Tensor) -> torch.Tensor:
         z = (features - self.feature_mean) / self.feature_std
         return z.clamp(-self.feature_clip, self.feature_clip)

@@ -1,18 +1,21 @@
 #pragma once
-// Dense layers for small batches, the rollout's hot loop. Weights are packed once into panels
-// of 16 output columns, each (in x 16) and contiguous, so a tile of up to 4 batch rows x 64
-// columns streams its weights linearly and keeps 16 accumulators in registers (AVX-512 when
-// built for it; the same code on plain 16-float arrays otherwise).
-#include <memory>
+// Dense layers for small batches, the rollout's hot loop. The weights are packed once as bf16
+// values in AMX's tile layout: panels of 16 output columns, each a run of input pairs
+// [in/2][16 columns][2], one cache line per pair. A weight that is a bf16 value (Drape's
+// trainer rounds its networks to them) is stored once and used exactly; any other weight also
+// keeps a low part, w ~ hi + lo to about 16 significant bits. Batches under 8 rows widen the
+// weights to fp32 and multiply in fp32 (AVX-512 when built for it; the same code on plain
+// arrays otherwise); larger batches use AMX tiles where the machine has them.
+#include <cstdint>
 #include <vector>
 
 #include "drape/dynamics/model.hpp"
 
 namespace drape {
 
-namespace amx {
-struct PackedWeights;
-}
+// bf16 nearest to x (round to nearest even, as the hardware's conversions), and back.
+std::uint16_t to_bf16(float x);
+float from_bf16(std::uint16_t h);
 
 class PackedDense {
  public:
@@ -23,6 +26,9 @@ class PackedDense {
   int in() const { return in_; }
   int out() const { return out_; }
   int padded_out() const { return padded_; }
+  // True when every weight is a bf16 value, so the layer streams 2 bytes per weight.
+  bool exact_bf16() const { return lo_.empty(); }
+  std::size_t weight_bytes() const { return sizeof(std::uint16_t) * (hi_.size() + lo_.size()); }
 
   // y (rows x padded_out, row stride ldy) = bias + x (rows x in, row stride ldx) * W^T.
   // With accumulate, y is added to instead of starting from the bias.
@@ -30,10 +36,10 @@ class PackedDense {
 
  private:
   int in_ = 0, out_ = 0, padded_ = 0;
-  std::vector<float> panels_;  // blocks of in x 64 columns, row by row
-  std::vector<float> bias_;    // padded
-  // The same weights for AMX tiles, when this machine has them; batches of 8 rows or more use them.
-  std::shared_ptr<const amx::PackedWeights> amx_;
+  int k_tiles_ = 0;                 // input pairs padded to whole AMX tiles of 16 pairs
+  std::vector<std::uint16_t> hi_;   // [padded_ / 16][16 * k_tiles_][16][2]
+  std::vector<std::uint16_t> lo_;   // the same layout; empty when every weight is a bf16 value
+  std::vector<float> bias_;         // padded
 };
 
 }  // namespace drape
