@@ -16,7 +16,7 @@ from drape.models.dynamics import LatentDynamics
 FRAMES = 2000
 
 torch.manual_seed(0)
-core = LatentDynamics().init_at_rest().to_core()
+core = LatentDynamics().init_at_rest().round_weights_to_bfloat16().to_core()
 features = _features(FRAMES)
 result = {"module": _core.__file__, "core_march": _core.BUILD_ARCH, "cpu": platform.machine(), "frames": FRAMES, "steps_per_s": {}}
 for batch in (1, 16):

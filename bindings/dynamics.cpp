@@ -131,6 +131,10 @@ void bind_dynamics(py::module_& m) {
       .def_property_readonly("feature_clip", [](const DynamicsEngine& e) { return e.model().feature_clip; })
       .def_property_readonly("integrator", [](const DynamicsEngine& e) { return kIntegratorNames[int(e.model().integrator)]; })
       .def_property_readonly("state_clip", [](const DynamicsEngine& e) { return e.model().state_clip; })
+      .def_property_readonly("bf16_weights", &DynamicsEngine::bf16_weights,
+                             "True when every weight is a bfloat16 value: the rollout streams 2 bytes per weight")
+      .def_property_readonly("step_weight_bytes", &DynamicsEngine::step_weight_bytes,
+                             "bytes of packed weights one rollout step reads")
       .def_property_readonly("bank_size", [](const DynamicsEngine& e) { return int(e.model().latent_bank.rows()); })
       .def_property_readonly("z_ref", [](const DynamicsEngine& e) {
         return from_matrix(MatrixRM(e.model().z_ref.transpose()), {e.model().latent_dim});

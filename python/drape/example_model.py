@@ -31,7 +31,7 @@ def make_example_model(path: os.PathLike | str, seed: int = 0, command: str = ""
     the paper's sizes; the pose-feature statistics come
     from Drape's own default motion."""
     torch.manual_seed(seed)
-    model = LatentDynamics(frame_rate=30.0).init_at_rest()
+    model = LatentDynamics(frame_rate=30.0).init_at_rest().round_weights_to_bfloat16()
     f = pose_features(procedural.walk_turn_stop(fps=30.0), "drape")
     with torch.no_grad():
         model.feature_mean.copy_(torch.from_numpy(f.mean(0)))

@@ -5,12 +5,15 @@ add_executable(drape_tests
   test_joint_groups.cpp
   test_pose_features.cpp
   test_rollout.cpp
+  test_activations.cpp
   test_avatar_file.cpp
   test_rig.cpp
   test_splat.cpp
   test_image.cpp
 )
 target_link_libraries(drape_tests PRIVATE drape_core GTest::gtest_main)
+# Internal headers of the core, for tests of its inner stages.
+target_include_directories(drape_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
 target_link_libraries(drape_tests PRIVATE nlohmann_json::nlohmann_json PkgConfig::OpenImageIO)
 target_compile_definitions(drape_tests PRIVATE DRAPE_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 include(GoogleTest)

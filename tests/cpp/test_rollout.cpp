@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <bit>
+
 #include <random>
 #include <unsupported/Eigen/MatrixFunctions>
 
@@ -252,20 +254,61 @@ TEST(Rollout, RejectsBadInputs) {
   EXPECT_THROW(rollout(broken, random_features(3), 1, 3, z0, Gains{}), Error);
 }
 
-TEST(DenseKernel, LargeBatchesStayWithinFloatPrecision) {
-  // 8 rows or more may run on AMX tiles (bf16 high/low split): check against double precision.
-  for (int rows : {8, 16, 19}) {
-    const MatrixRM w = random_matrix(128, 257, 1.0f);
-    const PackedDense layer(w, 0, 257, Eigen::VectorXf::Zero(128));
-    const MatrixRM x = random_matrix(rows, 257, 1.0f);
-    std::vector<float> y(std::size_t(rows) * layer.padded_out());
-    layer.apply(x.data(), 257, rows, y.data(), layer.padded_out());
-    const Eigen::MatrixXd exact = x.cast<double>() * w.cast<double>().transpose();
-    const Eigen::MatrixXd scale = x.cast<double>().cwiseAbs() * w.cast<double>().cwiseAbs().transpose();
-    for (int r = 0; r < rows; ++r)
-      for (int o = 0; o < 128; ++o)
-        ASSERT_NEAR(y[std::size_t(r) * layer.padded_out() + o], exact(r, o), 2e-5 * scale(r, o)) << rows << " " << r << " " << o;
-  }
+MatrixRM rounded_to_bf16(const MatrixRM& w) {
+  return w.unaryExpr([](float x) { return from_bf16(to_bf16(x)); });
+}
+
+// Worst error of `layer` on random rows against double precision, in units of sum |x w|.
+double relative_dense_error(const PackedDense& layer, const MatrixRM& w, int rows) {
+  const MatrixRM x = random_matrix(rows, w.cols(), 1.0f);
+  std::vector<float> y(std::size_t(rows) * layer.padded_out());
+  layer.apply(x.data(), int(w.cols()), rows, y.data(), layer.padded_out());
+  const Eigen::MatrixXd exact = x.cast<double>() * w.cast<double>().transpose();
+  const Eigen::MatrixXd scale = x.cast<double>().cwiseAbs() * w.cast<double>().cwiseAbs().transpose();
+  double worst = 0;
+  for (int r = 0; r < rows; ++r)
+    for (int o = 0; o < w.rows(); ++o)
+      worst = std::max(worst, std::abs(y[std::size_t(r) * layer.padded_out() + o] - exact(r, o)) / scale(r, o));
+  return worst;
+}
+
+TEST(DenseKernel, StaysWithinItsPrecisionForAnyWeights) {
+  // Arbitrary fp32 weights are used as two bf16 parts (about 16 significant bits); 8 rows or
+  // more may run on AMX tiles, which split the inputs the same way.
+  const MatrixRM w = random_matrix(128, 257, 1.0f);
+  const PackedDense layer(w, 0, 257, Eigen::VectorXf::Zero(128));
+  EXPECT_FALSE(layer.exact_bf16());
+  EXPECT_EQ(layer.weight_bytes(), 2 * sizeof(std::uint16_t) * 128 * 288);  // inputs padded to whole tiles
+  for (int rows : {1, 3, 8, 16, 19}) EXPECT_LT(relative_dense_error(layer, w, rows), 2e-5) << rows;
+}
+
+TEST(DenseKernel, UsesBf16WeightsExactlyAtHalfTheBytes) {
+  const MatrixRM w = rounded_to_bf16(random_matrix(128, 257, 1.0f));
+  const PackedDense layer(w, 0, 257, Eigen::VectorXf::Zero(128));
+  EXPECT_TRUE(layer.exact_bf16());
+  EXPECT_EQ(layer.weight_bytes(), sizeof(std::uint16_t) * 128 * 288);
+  // Under 8 rows the products are fp32 products of the exact weights: only fp32 rounding.
+  for (int rows : {1, 2, 5, 7}) EXPECT_LT(relative_dense_error(layer, w, rows), 1e-6) << rows;
+  for (int rows : {8, 16, 19}) EXPECT_LT(relative_dense_error(layer, w, rows), 2e-5) << rows;
+}
+
+TEST(DenseKernel, Bf16RoundsToNearestEven) {
+  EXPECT_EQ(to_bf16(1.0f), 0x3F80);
+  EXPECT_EQ(from_bf16(0x3F80), 1.0f);
+  EXPECT_EQ(to_bf16(std::bit_cast<float>(0x3F808000u)), 0x3F80);  // a tie goes to the even value
+  EXPECT_EQ(to_bf16(std::bit_cast<float>(0x3F818000u)), 0x3F82);
+  EXPECT_EQ(to_bf16(std::bit_cast<float>(0x3F808001u)), 0x3F81);
+  EXPECT_EQ(to_bf16(-2.5f), 0xC020);
+}
+
+TEST(DenseKernel, EngineReportsItsWeights) {
+  DynamicsModel m = small_model(12, false);
+  EXPECT_FALSE(DynamicsEngine(m).bf16_weights());
+  const std::size_t bytes = DynamicsEngine(m).step_weight_bytes();
+  for (ForceNet& net : m.nets)
+    for (Dense& d : net.layers) d.weight = rounded_to_bf16(d.weight);
+  EXPECT_TRUE(DynamicsEngine(m).bf16_weights());
+  EXPECT_EQ(2 * DynamicsEngine(m).step_weight_bytes(), bytes);
 }
 
 TEST(DenseKernel, MatchesEigenForAnyShape) {

@@ -77,6 +77,45 @@ def test_the_implicit_update_and_the_state_clamp_match_pytorch(example, referenc
     assert relative_error(rolled.v, v.numpy()) < 1e-4
 
 
+def test_shipped_weights_are_bfloat16_values(example, reference):
+    assert example.dynamics.core.bf16_weights
+    for layer in reference.modules():
+        if isinstance(layer, torch.nn.Linear):
+            assert torch.equal(layer.weight, layer.weight.to(torch.bfloat16).float())
+
+
+def test_rounding_changes_only_the_weights_and_little():
+    torch.manual_seed(3)
+    model = LatentDynamics(latent_dim=16, width=32).init_at_rest()
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    model.round_weights_to_bfloat16()
+    for name, value in model.state_dict().items():
+        if name.endswith(".weight"):
+            assert torch.equal(value, value.to(torch.bfloat16).float()), name
+            assert torch.allclose(value, before[name], rtol=2 ** -8, atol=0), name
+        else:
+            assert torch.equal(value, before[name]), name
+    assert model.to_core().bf16_weights
+
+
+def test_weights_that_are_not_bfloat16_values_match_pytorch_too(example, reference):
+    """Arbitrary float32 weights (from other tools) take the core's two-part path."""
+    torch.manual_seed(5)
+    model = LatentDynamics().init_at_rest().eval()
+    for name in ("feature_mean", "feature_std", "z_ref"):
+        getattr(model, name).copy_(getattr(reference, name))
+    core = model.to_core()
+    assert not core.bf16_weights
+    features = looped_features(example, MOCAP[2], STEPS + 1)
+    for batch in (1, 16):
+        z0 = np.random.default_rng(batch).standard_normal((batch, 128)).astype(np.float32)
+        z, v = drape._core.rollout(core, features[None], z0, 1.2, 0.8, 1.5)
+        with torch.inference_mode():
+            zt, vt = model(torch.from_numpy(features)[None], torch.from_numpy(z0), pose=1.2, damping=0.8, spring=1.5)
+        assert relative_error(z, zt.numpy()) < 1e-4, batch
+        assert relative_error(v, vt.numpy()) < 1e-4, batch
+
+
 def test_export_round_trips_the_weights(tmp_path):
     torch.manual_seed(4)
     model = LatentDynamics(latent_dim=16, width=32, frame_rate=24).init_at_rest()

@@ -49,6 +49,7 @@ def test_training_exports_a_trained_model_with_its_latent_space(capture, tmp_pat
     model = drape.load(out)
     assert model.trained and str(capture) in model.provenance.trained_on
     assert "train-dynamics" in model.provenance.command
+    assert model.dynamics.core.bf16_weights  # the trainer rounds them, for the fast rollout
     core = drape._core.read_avatar(str(out))
     d = model.dynamics.latent_dim
     assert core.latents.extractor == "masked_crop" and core.latents.projection.shape[0] == d

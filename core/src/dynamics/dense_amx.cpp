@@ -102,7 +102,7 @@ void blocks(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int n
 void apply(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int n_tiles, const float* x, int ldx,
            int rows, int in, float* y, int ldy) {
   const int k_pad = 32 * k_tiles;
-  thread_local std::vector<std::uint16_t> a_hi, a_lo;
+  thread_local AlignedVector<std::uint16_t> a_hi, a_lo;
   a_hi.resize(std::size_t(16) * k_pad);
   a_lo.resize(a_hi.size());
   alignas(64) float low_sum[16 * 32];

@@ -145,7 +145,7 @@ PackedDense::PackedDense(const MatrixRM& weight, Eigen::Index col0, Eigen::Index
     : in_(int(cols)), out_(int(weight.rows())), padded_((int(weight.rows()) + 15) / 16 * 16), k_tiles_((int(cols) + 31) / 32) {
   const std::size_t panel_size = std::size_t(16) * k_tiles_ * kPairWidth;
   hi_.assign(panel_size * (padded_ / 16), 0);
-  std::vector<std::uint16_t> lo(hi_.size(), 0);
+  AlignedVector<std::uint16_t> lo(hi_.size(), 0);
   bool exact = true;
   for (int o = 0; o < out_; ++o)
     for (int i = 0; i < in_; ++i) {

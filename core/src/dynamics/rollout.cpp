@@ -10,8 +10,8 @@
 #include <exception>
 #include <mutex>
 #include <thread>
-#include <unsupported/Eigen/SpecialFunctions>
 
+#include "activations.hpp"
 #include "drape/dynamics/dense_kernel.hpp"
 #include "drape/error.hpp"
 
@@ -52,27 +52,7 @@ class SpinBarrier {
   std::atomic<bool> aborted_{false};
 };
 
-using Buffer = std::vector<float>;
-
-// torch's softplus (log1p(exp(x)), x itself above 20), vectorized: Eigen's log1p is scalar. As
-// max(x, 0) + log1p(exp(-|x|)) it never overflows; log1p(u) = log(w) u / (w - 1) with w = 1 + u
-// keeps full precision for tiny u (Goldberg's identity), which masses near zero need. Below
-// about -87 the vector exp flushes to 0 where torch returns a subnormal; a mass that small
-// overflows the step either way, and the rollout reports it.
-Eigen::ArrayXf softplus(const Eigen::ArrayXf& x) {
-  // Each step is evaluated on its own: inside select() Eigen would fall back to scalar log.
-  const Eigen::ArrayXf u = (-x.abs()).exp();
-  const Eigen::ArrayXf w = 1.0f + u;
-  const Eigen::ArrayXf ratio = w.log() * u / (w - 1.0f);
-  const Eigen::ArrayXf log1p_u = (w == 1.0f).select(u, ratio);
-  const Eigen::ArrayXf small = x.max(0.0f) + log1p_u;
-  return (x > 20.0f).select(x, small);
-}
-
-void gelu(Buffer& x, std::size_t n) {
-  auto a = Eigen::Map<Eigen::ArrayXf>(x.data(), Eigen::Index(n));
-  a = 0.5f * a * (1.0f + (a * float(M_SQRT1_2)).erf());
-}
+using Buffer = AlignedVector<float>;
 
 // No NaN or infinity among n floats: an exponent test the compiler vectorizes (Eigen's
 // allFinite() compares element by element, a few percent of a batch-16 step).
@@ -116,6 +96,22 @@ PackedNet::PackedNet(const ForceNet& net, int pose_dim) : positive(net.positive)
 DynamicsEngine::DynamicsEngine(DynamicsModel model) : model_(std::move(model)) {
   model_.validate();
   for (int n = 0; n < 4; ++n) nets_.emplace_back(model_.nets[n], model_.pose_dim);
+}
+
+bool DynamicsEngine::bf16_weights() const {
+  return std::all_of(nets_.begin(), nets_.end(), [](const PackedNet& net) {
+    return net.pose_in.exact_bf16() && net.state_in.exact_bf16() &&
+           std::all_of(net.hidden.begin(), net.hidden.end(), [](const PackedDense& d) { return d.exact_bf16(); });
+  });
+}
+
+std::size_t DynamicsEngine::step_weight_bytes() const {
+  std::size_t bytes = 0;
+  for (const PackedNet& net : nets_) {
+    bytes += net.state_in.weight_bytes();
+    for (const PackedDense& d : net.hidden) bytes += d.weight_bytes();
+  }
+  return bytes;
 }
 
 void DynamicsEngine::set_joint_groups(std::map<std::string, std::vector<std::string>> groups) {
@@ -223,20 +219,15 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
                       h.data() + std::size_t(k) * width);
         net.state_in.apply(state.data(), ld_state, K, h.data(), width, true);
         for (const PackedDense& layer : net.hidden) {
-          gelu(h, std::size_t(K) * width);
+          activation::gelu(h.data(), std::size_t(K) * width);
           next.resize(std::size_t(K) * layer.padded_out());
           layer.apply(h.data(), width, K, next.data(), layer.padded_out());
           width = layer.padded_out();
           std::swap(h, next);
         }
-        for (int k = 0; k < K; ++k) {
-          const auto y = Eigen::Map<const Eigen::ArrayXf>(h.data() + std::size_t(k) * width, D);
-          if (net.positive) {
-            out[n].row(k) = softplus(y).transpose();
-          } else {
-            out[n].row(k) = y.transpose();
-          }
-        }
+        if (net.positive) activation::softplus(h.data(), std::size_t(K) * width);
+        for (int k = 0; k < K; ++k)
+          out[n].row(k) = Eigen::Map<const Eigen::RowVectorXf>(h.data() + std::size_t(k) * width, D);
       }
       if (workers > 1 && !barrier.wait()) return;
       // Every worker integrates the same numbers into its own copy of the state, so no second

@@ -166,7 +166,7 @@ def rollout_loss(model, features, targets, teacher_forcing, generator):
 
 def train(data: TrainingData, curriculum: Curriculum = Curriculum(), progress=print, model=None):
     """Trains `model` (any recurrent LatentRollout; by default init_model(data)) with the
-    curriculum; returns it and the loss history."""
+    curriculum; returns it, its weights rounded to bfloat16 values, and the loss history."""
     torch.manual_seed(curriculum.seed)
     rng = np.random.default_rng(curriculum.seed)
     generator = torch.Generator().manual_seed(curriculum.seed)
@@ -195,7 +195,7 @@ def train(data: TrainingData, curriculum: Curriculum = Curriculum(), progress=pr
                      f"loss {history[-1]:.4f} ({time.perf_counter() - started:.0f} s)")
     if skipped:
         progress(f"{skipped} batches skipped: their free rollouts left float range")
-    return model, history
+    return model.round_weights_to_bfloat16(), history
 
 
 def fit_window(model, data: TrainingData, iterations: int = 2000, batch: int = 256, lr: float = 5e-4, seed: int = 0,

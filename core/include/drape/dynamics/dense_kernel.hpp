@@ -6,12 +6,19 @@
 // keeps a low part, w ~ hi + lo to about 16 significant bits. Batches under 8 rows widen the
 // weights to fp32 and multiply in fp32 (AVX-512 when built for it; the same code on plain
 // arrays otherwise); larger batches use AMX tiles where the machine has them.
+#include <Eigen/Core>
 #include <cstdint>
 #include <vector>
 
 #include "drape/dynamics/model.hpp"
 
 namespace drape {
+
+// Memory on 64-byte boundaries (with AVX-512 builds), so that a 64-byte row of weights or of a
+// tile is one cache line rather than two: malloc's 16-byte alignment made every vector and tile
+// load of the kernel straddle lines.
+template <class T>
+using AlignedVector = std::vector<T, Eigen::aligned_allocator<T>>;
 
 // bf16 nearest to x (round to nearest even, as the hardware's conversions), and back.
 std::uint16_t to_bf16(float x);
@@ -37,9 +44,9 @@ class PackedDense {
  private:
   int in_ = 0, out_ = 0, padded_ = 0;
   int k_tiles_ = 0;                 // input pairs padded to whole AMX tiles of 16 pairs
-  std::vector<std::uint16_t> hi_;   // [padded_ / 16][16 * k_tiles_][16][2]
-  std::vector<std::uint16_t> lo_;   // the same layout; empty when every weight is a bf16 value
-  std::vector<float> bias_;         // padded
+  AlignedVector<std::uint16_t> hi_;  // [padded_ / 16][16 * k_tiles_][16][2]
+  AlignedVector<std::uint16_t> lo_;  // the same layout; empty when every weight is a bf16 value
+  std::vector<float> bias_;          // padded
 };
 
 }  // namespace drape

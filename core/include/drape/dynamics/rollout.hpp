@@ -39,6 +39,11 @@ class DynamicsEngine {
  public:
   explicit DynamicsEngine(DynamicsModel model);
   const DynamicsModel& model() const { return model_; }
+  // True when every network weight is a bf16 value (as Drape's trainer leaves them): the rollout
+  // then streams 2 bytes per weight instead of 4 (dense_kernel.hpp).
+  bool bf16_weights() const;
+  // Bytes of packed weights one step reads (the pose columns of the first layers aside).
+  std::size_t step_weight_bytes() const;
   // Joint groups are metadata; changing them keeps the packed weights.
   void set_joint_groups(std::map<std::string, std::vector<std::string>> groups);
 

@@ -1,0 +1,37 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "dynamics/activations.hpp"
+
+namespace {
+
+// Points spread over [lo, hi], plus the exact edges, padded to whole blocks of 16.
+std::vector<float> points(float lo, float hi, int n) {
+  std::vector<float> x;
+  for (int i = 0; i < n; ++i) x.push_back(lo + (hi - lo) * float(i) / float(n - 1));
+  for (float v : {0.0f, -0.0f, 1e-30f, -1e-30f, 20.0f, 20.0001f, 19.9999f}) x.push_back(v);
+  while (x.size() % 16) x.push_back(0.5f);
+  return x;
+}
+
+TEST(Activations, GeluMatchesTheErfFormulaInDoublePrecision) {
+  std::vector<float> x = points(-12.0f, 12.0f, 4001), y = x;
+  drape::activation::gelu(y.data(), y.size());
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const double exact = 0.5 * x[i] * (1.0 + std::erf(double(x[i]) / std::sqrt(2.0)));
+    ASSERT_NEAR(y[i], exact, 1e-6 * std::max(1.0, std::abs(exact)) + 1e-37) << x[i];
+  }
+}
+
+TEST(Activations, SoftplusMatchesLog1pExpInDoublePrecision) {
+  std::vector<float> x = points(-60.0f, 60.0f, 4001), y = x;
+  drape::activation::softplus(y.data(), y.size());
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const double exact = x[i] > 20.0f ? double(x[i]) : std::log1p(std::exp(double(x[i])));
+    ASSERT_NEAR(y[i], exact, 1e-6 * exact) << x[i];  // relative: masses near zero must stay precise
+  }
+}
+
+}  // namespace
