@@ -3,7 +3,6 @@
 #include <cmath>
 #include <vector>
 
-#include "drape/dynamics/dense_kernel.hpp"
 #include "dynamics/activations.hpp"
 
 namespace {
@@ -33,21 +32,6 @@ TEST(Activations, SoftplusMatchesLog1pExpInDoublePrecision) {
     const double exact = x[i] > 20.0f ? double(x[i]) : std::log1p(std::exp(double(x[i])));
     ASSERT_NEAR(y[i], exact, 1e-6 * exact) << x[i];  // relative: masses near zero must stay precise
   }
-}
-
-TEST(Activations, ALayerAppliesItsActivationToEveryOutput) {
-  // In the AVX-512 kernel (under 8 rows) and on AMX tiles (8 or more), blocks of 16 or 32 columns.
-  drape::MatrixRM w = drape::MatrixRM::Random(70, 40);
-  const drape::PackedDense layer(w, 0, 40, Eigen::VectorXf::Random(70));
-  for (int rows : {1, 5, 16, 19})
-    for (auto act : {drape::Activation::kGelu, drape::Activation::kSoftplus}) {
-      const drape::MatrixRM x = drape::MatrixRM::Random(rows, 40);
-      std::vector<float> plain(std::size_t(rows) * layer.padded_out()), fused(plain.size());
-      layer.apply(x.data(), 40, rows, plain.data(), layer.padded_out());
-      drape::activation::apply(act, plain.data(), plain.size());
-      layer.apply(x.data(), 40, rows, fused.data(), layer.padded_out(), false, act);
-      EXPECT_EQ(fused, plain) << rows;
-    }
 }
 
 }  // namespace

@@ -6,8 +6,6 @@
 #include <Eigen/Core>
 #include <cmath>
 #include <unsupported/Eigen/SpecialFunctions>
-
-#include "drape/dynamics/dense_kernel.hpp"
 #include <cstddef>
 
 #ifdef __AVX512F__
@@ -85,12 +83,6 @@ inline void softplus(float* data, std::size_t n) {
     x = (x > 20.0f).select(x, small);
   }
 #endif
-}
-
-// act over n floats in place, n a multiple of 16.
-inline void apply(Activation act, float* data, std::size_t n) {
-  if (act == Activation::kGelu) gelu(data, n);
-  if (act == Activation::kSoftplus) softplus(data, n);
 }
 
 }  // namespace drape::activation

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <vector>
 
-#include "activations.hpp"
+#include "drape/dynamics/dense_kernel.hpp"
 
 #if defined(__AMX_BF16__) && defined(__AMX_TILE__) && defined(__AVX512BF16__)
 #define DRAPE_HAVE_AMX 1
@@ -100,7 +100,7 @@ void blocks(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int n
 }
 
 void apply(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int n_tiles, const float* x, int ldx,
-           int rows, int in, float* y, int ldy, Activation act) {
+           int rows, int in, float* y, int ldy) {
   const int k_pad = 32 * k_tiles;
   thread_local AlignedVector<std::uint16_t> a_hi, a_lo;
   a_hi.resize(std::size_t(16) * k_pad);
@@ -125,7 +125,6 @@ void apply(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int n_
         float* row = c + std::size_t(r) * ldy + 16 * nt;
         for (int j = 0; j < 16 * width; j += 16)
           _mm512_storeu_ps(row + j, _mm512_add_ps(_mm512_loadu_ps(row + j), _mm512_load_ps(low_sum + 32 * r + j)));
-        activation::apply(act, row, std::size_t(16) * width);
       }
     }
     _tile_release();
@@ -135,7 +134,7 @@ void apply(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int n_
 #else
 
 bool available() { return false; }
-void apply(const std::uint16_t*, const std::uint16_t*, int, int, const float*, int, int, int, float*, int, Activation) {}
+void apply(const std::uint16_t*, const std::uint16_t*, int, int, const float*, int, int, int, float*, int) {}
 
 #endif
 

@@ -6,8 +6,6 @@
 // AMX-BF16; used when the OS allows it.
 #include <cstdint>
 
-#include "drape/dynamics/dense_kernel.hpp"
-
 namespace drape::amx {
 
 constexpr int kMinRows = 8;  // below this a tile is mostly empty; the AVX-512 kernel is faster
@@ -15,9 +13,9 @@ constexpr int kMinRows = 8;  // below this a tile is mostly empty; the AVX-512 k
 // True when AMX is compiled in and this process may use it (asked of the OS once).
 bool available();
 
-// y (rows x 16 n_tiles, row stride ldy) = act(y + x (rows x in, row stride ldx) * W^T), with
-// W^T in PackedDense's layout (tiles of 16 input pairs x 16 columns); lo may be null.
+// y (rows x 16 n_tiles, row stride ldy) += x (rows x in, row stride ldx) * W^T, with W^T in
+// PackedDense's layout (tiles of 16 input pairs x 16 columns); lo may be null.
 void apply(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int n_tiles, const float* x, int ldx,
-           int rows, int in, float* y, int ldy, Activation act);
+           int rows, int in, float* y, int ldy);
 
 }  // namespace drape::amx

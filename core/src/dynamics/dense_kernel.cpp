@@ -4,7 +4,6 @@
 #include <array>
 #include <cstring>
 
-#include "activations.hpp"
 #include "dense_amx.hpp"
 
 #ifdef __AVX512F__
@@ -161,25 +160,21 @@ PackedDense::PackedDense(const MatrixRM& weight, Eigen::Index col0, Eigen::Index
   for (int o = 0; o < bias.size(); ++o) bias_[o] = bias[o];
 }
 
-void PackedDense::apply(const float* x, int ldx, int rows, float* y, int ldy, bool accumulate, Activation act) const {
+void PackedDense::apply(const float* x, int ldx, int rows, float* y, int ldy, bool accumulate) const {
   if (!accumulate)
     for (int r = 0; r < rows; ++r) std::memcpy(y + std::size_t(r) * ldy, bias_.data(), sizeof(float) * padded_);
   const std::uint16_t* lo = lo_.empty() ? nullptr : lo_.data();
   if (rows >= amx::kMinRows && amx::available()) {
-    amx::apply(hi_.data(), lo, k_tiles_, padded_ / 16, x, ldx, rows, in_, y, ldy, act);
+    amx::apply(hi_.data(), lo, k_tiles_, padded_ / 16, x, ldx, rows, in_, y, ldy);
     return;
   }
   const std::size_t panel_size = std::size_t(16) * k_tiles_ * kPairWidth;
   const auto& by_rows = kPanels[lo != nullptr];
   // Panels outside, rows inside: a panel's weights serve every row while they are in cache.
   for (int p = 0; p < padded_ / 16; ++p)
-    for (int r0 = 0; r0 < rows; r0 += 4) {
-      const int n = std::min(4, rows - r0);
-      float* block = y + std::size_t(r0) * ldy + 16 * p;
-      by_rows[n - 1](x + std::size_t(r0) * ldx, ldx, in_, hi_.data() + p * panel_size, lo ? lo + p * panel_size : nullptr,
-                     block, ldy);
-      for (int r = 0; r < n; ++r) activation::apply(act, block + std::size_t(r) * ldy, 16);
-    }
+    for (int r0 = 0; r0 < rows; r0 += 4)
+      by_rows[std::min(4, rows - r0) - 1](x + std::size_t(r0) * ldx, ldx, in_, hi_.data() + p * panel_size,
+                                          lo ? lo + p * panel_size : nullptr, y + std::size_t(r0) * ldy + 16 * p, ldy);
 }
 
 }  // namespace drape

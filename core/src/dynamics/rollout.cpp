@@ -11,6 +11,7 @@
 #include <mutex>
 #include <thread>
 
+#include "activations.hpp"
 #include "drape/dynamics/dense_kernel.hpp"
 #include "drape/error.hpp"
 
@@ -216,18 +217,15 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
         for (int k = 0; k < K; ++k)
           std::copy_n(pose_part[n].data() + (std::size_t(feature_batch > 1 ? k : 0) * len + chunk_t) * width, width,
                       h.data() + std::size_t(k) * width);
-        // GELU after every layer but the last; softplus after the last when the output is positive.
-        const auto after = [&](bool last) {
-          return !last ? Activation::kGelu : net.positive ? Activation::kSoftplus : Activation::kNone;
-        };
-        net.state_in.apply(state.data(), ld_state, K, h.data(), width, true, after(net.hidden.empty()));
-        for (std::size_t l = 0; l < net.hidden.size(); ++l) {
-          const PackedDense& layer = net.hidden[l];
+        net.state_in.apply(state.data(), ld_state, K, h.data(), width, true);
+        for (const PackedDense& layer : net.hidden) {
+          activation::gelu(h.data(), std::size_t(K) * width);
           next.resize(std::size_t(K) * layer.padded_out());
-          layer.apply(h.data(), width, K, next.data(), layer.padded_out(), false, after(l + 1 == net.hidden.size()));
+          layer.apply(h.data(), width, K, next.data(), layer.padded_out());
           width = layer.padded_out();
           std::swap(h, next);
         }
+        if (net.positive) activation::softplus(h.data(), std::size_t(K) * width);
         for (int k = 0; k < K; ++k)
           out[n].row(k) = Eigen::Map<const Eigen::RowVectorXf>(h.data() + std::size_t(k) * width, D);
       }

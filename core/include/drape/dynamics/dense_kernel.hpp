@@ -20,10 +20,6 @@ namespace drape {
 template <class T>
 using AlignedVector = std::vector<T, Eigen::aligned_allocator<T>>;
 
-// What a layer applies to its outputs, block by block while they are still in cache (and, on
-// AMX, while the tile unit works on the next block).
-enum class Activation { kNone, kGelu, kSoftplus };
-
 // bf16 nearest to x (round to nearest even, as the hardware's conversions), and back.
 std::uint16_t to_bf16(float x);
 float from_bf16(std::uint16_t h);
@@ -41,10 +37,9 @@ class PackedDense {
   bool exact_bf16() const { return lo_.empty(); }
   std::size_t weight_bytes() const { return sizeof(std::uint16_t) * (hi_.size() + lo_.size()); }
 
-  // y (rows x padded_out, row stride ldy) = act(bias + x (rows x in, row stride ldx) * W^T).
+  // y (rows x padded_out, row stride ldy) = bias + x (rows x in, row stride ldx) * W^T.
   // With accumulate, y is added to instead of starting from the bias.
-  void apply(const float* x, int ldx, int rows, float* y, int ldy, bool accumulate = false,
-             Activation act = Activation::kNone) const;
+  void apply(const float* x, int ldx, int rows, float* y, int ldy, bool accumulate = false) const;
 
  private:
   int in_ = 0, out_ = 0, padded_ = 0;
