@@ -15,7 +15,7 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 ADDON_ZIP := $(BUILD)/drape-blender.zip
 
-.PHONY: build test test-cpp test-python demo bench deps clean install-addon screenshots
+.PHONY: build test test-cpp test-cpp-portable test-python demo bench deps clean install-addon screenshots
 
 deps: $(BUILD)/.apt-stamp $(VENV)/.stamp
 
@@ -51,10 +51,19 @@ $(EXAMPLE): python/drape/example_model.py python/drape/models/dynamics.py python
           core/src/io/avatar_file.cpp core/src/io/glb.cpp core/src/io/rig_format.cpp
 	$(VPY) -m drape example-model --out $@
 
-test: build test-cpp test-python
+test: build test-cpp test-cpp-portable test-python
 
 test-cpp:
 	cd $(BUILD) && ctest --output-on-failure -j$(JOBS)
+
+# The C++ tests again on a build for any x86-64 with AVX2 (no AVX-512, no AMX): the kernels'
+# portable paths, which builds for other machines use.
+PORTABLE := $(BUILD)/portable
+test-cpp-portable: deps
+	cmake -S . -B $(PORTABLE) -DCMAKE_BUILD_TYPE=Release -DPython_EXECUTABLE=$(CURDIR)/$(VPY) -DDRAPE_ARCH=x86-64-v3 \
+	  -DDRAPE_BUILD_BENCHMARKS=OFF -DDRAPE_MODULE_DIR=$(CURDIR)/$(PORTABLE)/module > $(PORTABLE).log || { cat $(PORTABLE).log; exit 1; }
+	cmake --build $(PORTABLE) -j$(JOBS) --target drape_tests
+	$(PORTABLE)/tests/cpp/drape_tests --gtest_brief=1
 
 test-python:
 	$(VPY) -m pytest -q tests/python

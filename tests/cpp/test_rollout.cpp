@@ -187,15 +187,18 @@ TEST(Rollout, ASequenceIgnoresTheOthersInItsBatch) {
 TEST(Rollout, ResumingFromAStateContinuesTheRollout) {
   const DynamicsModel m = small_model(12, false);
   const DynamicsEngine engine(m);
-  const int T = 90, split = 37;
+  const int T = 90;
   const MatrixRM f = random_features(T), z0 = random_matrix(1, 12, 1.0f);
   const RolloutResult full = engine.rollout(f, 1, T, z0, Gains{1.5, 0.5, 2.0});
   // The resumed rollout starts at frame `split` with the full rollout's state there; its
-  // features are the full sequence's from that frame on (row 0 is never read).
-  const RolloutResult tail = engine.rollout(f.bottomRows(T - split), 1, T - split, full.z.row(split),
-                                            Gains{1.5, 0.5, 2.0}, 2, full.v.row(split));
-  EXPECT_EQ(tail.z, full.z.bottomRows(T - split));
-  EXPECT_EQ(tail.v, full.v.bottomRows(T - split));
+  // features are the full sequence's from that frame on (row 0 is never read). Its chunks of
+  // frames end elsewhere: at split 20 its last has 5 frames where the full rollout's has 25.
+  for (int split : {20, 37}) {
+    const RolloutResult tail = engine.rollout(f.bottomRows(T - split), 1, T - split, full.z.row(split),
+                                              Gains{1.5, 0.5, 2.0}, 2, full.v.row(split));
+    EXPECT_EQ(tail.z, full.z.bottomRows(T - split)) << split;
+    EXPECT_EQ(tail.v, full.v.bottomRows(T - split)) << split;
+  }
   EXPECT_THROW(engine.rollout(f, 1, T, z0, Gains{}, 2, random_matrix(2, 12, 1.0f)), Error);
 }
 
@@ -280,6 +283,17 @@ TEST(DenseKernel, StaysWithinItsPrecisionForAnyWeights) {
   EXPECT_FALSE(layer.exact_bf16());
   EXPECT_EQ(layer.weight_bytes(), 2 * sizeof(std::uint16_t) * 128 * 288);  // inputs padded to whole tiles
   for (int rows : {1, 3, 8, 16, 19}) EXPECT_LT(relative_dense_error(layer, w, rows), 2e-5) << rows;
+}
+
+TEST(DenseKernel, KeepsTheLargestWeightsFinite) {
+  // FLT_MAX rounds to infinity in bf16; the packing must not turn it into inf - inf.
+  MatrixRM w(1, 3);
+  w << std::numeric_limits<float>::max(), -std::numeric_limits<float>::max(), 1.0f;
+  const PackedDense layer(w, 0, 3, Eigen::VectorXf::Zero(1));
+  const float x[3] = {0.5f, 0.25f, 1.0f};
+  float y[16];
+  layer.apply(x, 3, 1, y, 16);
+  EXPECT_NEAR(y[0], 0.25 * double(std::numeric_limits<float>::max()), 1e-5 * double(std::numeric_limits<float>::max()));
 }
 
 TEST(DenseKernel, UsesBf16WeightsExactlyAtHalfTheBytes) {

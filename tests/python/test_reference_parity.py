@@ -43,8 +43,9 @@ def test_core_matches_pytorch_on_each_cmu_clip(example, reference, clip):
     z0 = torch.from_numpy(example.dynamics.initial_state("seed:1"))
     with torch.inference_mode():
         z, v = reference(torch.from_numpy(features)[None], z0, pose=1.2, damping=0.8, spring=1.5)
-    assert relative_error(core.z, z[0].numpy()) < 1e-4
-    assert relative_error(core.v, v[0].numpy()) < 1e-4
+    # 1e-4 is the requirement; with bf16-valued weights the core does much better.
+    assert relative_error(core.z, z[0].numpy()) < 1e-5
+    assert relative_error(core.v, v[0].numpy()) < 1e-5
     assert np.abs(core.z[-1] - core.z[0]).max() > 1e-2  # the clip actually drove the latent
 
 
@@ -55,7 +56,7 @@ def test_batched_core_matches_pytorch(example, reference, batch):
     core = example.dynamics.rollout(features=features, init=z0)
     with torch.inference_mode():
         z, _ = reference(torch.from_numpy(features)[None], torch.from_numpy(z0))
-    assert relative_error(core.z, z.numpy()) < 1e-4
+    assert relative_error(core.z, z.numpy()) < 1e-5
 
 
 def test_the_implicit_update_and_the_state_clamp_match_pytorch(example, reference, tmp_path):

@@ -4,6 +4,7 @@
 // taken as a product with a refined reciprocal (rcp14, then one Newton step: within 2 ulp of
 // the division) rather than a division, whose throughput held a batch-16 step back.
 #include <Eigen/Core>
+#include <cassert>
 #include <cmath>
 #include <unsupported/Eigen/SpecialFunctions>
 #include <cstddef>
@@ -26,6 +27,7 @@ inline V quotient(V p, V q) {
 // Exact (erf) GELU, 0.5 x (1 + erf(x / sqrt 2)). erf is the 13/8-degree rational interpolant
 // Eigen uses for float (accurate to a few ulp on [-4, 4], +-1 beyond), with its coefficients.
 inline void gelu(float* data, std::size_t n) {
+  assert(n % 16 == 0);
 #ifdef __AVX512F__
   for (std::size_t i = 0; i < n; i += 16) {
     const V a = _mm512_loadu_ps(data + i);
@@ -59,6 +61,7 @@ inline void gelu(float* data, std::size_t n) {
 // about -87 the vector exp flushes to 0 where torch returns a subnormal; a mass that small
 // overflows the step either way, and the rollout reports it.
 inline void softplus(float* data, std::size_t n) {
+  assert(n % 16 == 0);
 #ifdef __AVX512F__
   using Eigen::internal::pexp, Eigen::internal::plog;
   for (std::size_t i = 0; i < n; i += 16) {

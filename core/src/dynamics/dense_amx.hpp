@@ -1,5 +1,5 @@
 #pragma once
-// Dense layers on AMX tiles for batches of 8 rows or more. The fp32 inputs are split into bf16
+// Dense layers on AMX tiles, for calls of PackedDense::kUniformRows rows or more. The fp32 inputs are split into bf16
 // high and low parts, and x*w ~ x_hi w_hi + x_lo w_hi (+ x_hi w_lo for weights with a low part)
 // is accumulated in fp32 by the tile unit: about 16 significant bits of each input, within 1e-5
 // of fp32 per product, at several times the AVX-512 rate. Only built where the compiler targets
@@ -7,8 +7,6 @@
 #include <cstdint>
 
 namespace drape::amx {
-
-constexpr int kMinRows = 8;  // below this a tile is mostly empty; the AVX-512 kernel is faster
 
 // True when AMX is compiled in and this process may use it (asked of the OS once).
 bool available();

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
+#include <cmath>
 #include <cstring>
 
 #include "dense_amx.hpp"
@@ -44,7 +46,11 @@ inline void widen(const std::uint16_t* p, V& even, V& odd) {
   even = _mm512_castsi512_ps(_mm512_slli_epi32(w, 16));
   odd = _mm512_castsi512_ps(_mm512_and_si512(w, _mm512_set1_epi32(int(0xFFFF0000u))));
 }
-inline void prefetch(const std::uint16_t* p) { _mm_prefetch(reinterpret_cast<const char*>(p), _MM_HINT_T0); }
+// The line `pairs` input pairs after p, into L1. Near a buffer's end that address lies past it,
+// so it is formed as an integer (a prefetch never faults).
+inline void prefetch(const std::uint16_t* p, int pairs) {
+  _mm_prefetch(reinterpret_cast<const char*>(reinterpret_cast<std::uintptr_t>(p) + 2 * kPairWidth * pairs), _MM_HINT_T0);
+}
 #else
 struct V {
   float v[16];
@@ -60,8 +66,10 @@ inline V add(V a, V b) {
   for (int i = 0; i < 16; ++i) a.v[i] += b.v[i];
   return a;
 }
+// Always fused, as the AVX-512 path: left to the compiler, whether a * b + c is contracted could
+// differ between the kernel's instantiations, and a row's numbers with the rows beside it.
 inline V fma(V a, V b, V c) {
-  for (int i = 0; i < 16; ++i) c.v[i] += a.v[i] * b.v[i];
+  for (int i = 0; i < 16; ++i) c.v[i] = std::fma(a.v[i], b.v[i], c.v[i]);
   return c;
 }
 inline V broadcast(float x) {
@@ -72,7 +80,7 @@ inline V broadcast(float x) {
 inline void widen(const std::uint16_t* p, V& even, V& odd) {
   for (int i = 0; i < 16; ++i) even.v[i] = from_bf16(p[2 * i]), odd.v[i] = from_bf16(p[2 * i + 1]);
 }
-inline void prefetch(const std::uint16_t*) {}
+inline void prefetch(const std::uint16_t*, int) {}
 #endif
 
 // acc[r][0..1] += x[r][2p], x[r][2p+1] times input pair p of a panel (16 columns each).
@@ -103,10 +111,10 @@ void panel(const float* x, int ldx, int in, const std::uint16_t* hi, const std::
   for (; p + U <= pairs; p += U) {
 #pragma GCC unroll 4
     for (int u = 0; u < U; ++u) {
-      prefetch(hi + std::size_t(p + u + kAhead) * kPairWidth);
+      prefetch(hi + std::size_t(p + u) * kPairWidth, kAhead);
       pair_fma<ROWS, S>(x, ldx, p + u, hi, acc + 2 * u);
       if constexpr (LO) {
-        prefetch(lo + std::size_t(p + u + kAhead) * kPairWidth);
+        prefetch(lo + std::size_t(p + u) * kPairWidth, kAhead);
         pair_fma<ROWS, S>(x, ldx, p + u, lo, acc + 2 * u);
       }
     }
@@ -152,8 +160,10 @@ PackedDense::PackedDense(const MatrixRM& weight, Eigen::Index col0, Eigen::Index
       const float w = weight(o, col0 + i);
       const std::size_t at = std::size_t(o / 16) * panel_size + std::size_t(i / 2) * kPairWidth + (o % 16) * 2 + i % 2;
       hi_[at] = to_bf16(w);
+      // The largest finite weights would round up to infinity: truncated instead.
+      if (std::isinf(from_bf16(hi_[at]))) hi_[at] = std::uint16_t(std::bit_cast<std::uint32_t>(w) >> 16);
       lo[at] = to_bf16(w - from_bf16(hi_[at]));
-      exact = exact && lo[at] == 0;
+      exact = exact && from_bf16(hi_[at]) == w;
     }
   if (!exact) lo_ = std::move(lo);
   bias_.assign(padded_, 0.0f);
@@ -164,7 +174,7 @@ void PackedDense::apply(const float* x, int ldx, int rows, float* y, int ldy, bo
   if (!accumulate)
     for (int r = 0; r < rows; ++r) std::memcpy(y + std::size_t(r) * ldy, bias_.data(), sizeof(float) * padded_);
   const std::uint16_t* lo = lo_.empty() ? nullptr : lo_.data();
-  if (rows >= amx::kMinRows && amx::available()) {
+  if (rows >= kUniformRows && amx::available()) {
     amx::apply(hi_.data(), lo, k_tiles_, padded_ / 16, x, ldx, rows, in_, y, ldy);
     return;
   }

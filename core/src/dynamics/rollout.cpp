@@ -188,22 +188,26 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
     for (int t = 1; t < frames; ++t) {
       const int chunk_t = (t - 1) % kChunk;
       const int len = std::min(kChunk, frames - (t - chunk_t));
+      // A short last chunk is padded with zero features to the kernel's uniform row count, so
+      // every frame's pose part takes the same path wherever its chunk starts or ends (a
+      // resumed rollout continues with the same numbers).
+      const int rows = std::max(len, PackedDense::kUniformRows);
       if (chunk_t == 0) {
-        standardized.resize(std::size_t(feature_batch) * len * P);
+        standardized.assign(std::size_t(feature_batch) * rows * P, 0.0f);
         for (int b = 0; b < feature_batch; ++b)
           for (int i = 0; i < len; ++i)
-            Eigen::Map<Eigen::ArrayXf>(standardized.data() + (std::size_t(b) * len + i) * P, P) =
+            Eigen::Map<Eigen::ArrayXf>(standardized.data() + (std::size_t(b) * rows + i) * P, P) =
                 ((features.row(Eigen::Index(b) * frames + t + i).transpose().array() - mean) * inv_std)
                     .max(-model.feature_clip)
                     .min(model.feature_clip);
         for (int n : mine) {
           const PackedDense& layer = nets[n].pose_in;
           const int width = layer.padded_out();
-          pose_part[n].resize(std::size_t(feature_batch) * len * width);
+          pose_part[n].resize(std::size_t(feature_batch) * rows * width);
           // Sequence by sequence, so a sequence's numbers do not depend on the others in the batch.
           for (int b = 0; b < feature_batch; ++b)
-            layer.apply(standardized.data() + std::size_t(b) * len * P, P, len,
-                        pose_part[n].data() + std::size_t(b) * len * width, width);
+            layer.apply(standardized.data() + std::size_t(b) * rows * P, P, rows,
+                        pose_part[n].data() + std::size_t(b) * rows * width, width);
         }
       }
       auto& out = outputs[t & 1];
@@ -215,7 +219,7 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
         int width = net.state_in.padded_out();
         h.resize(std::size_t(K) * width);
         for (int k = 0; k < K; ++k)
-          std::copy_n(pose_part[n].data() + (std::size_t(feature_batch > 1 ? k : 0) * len + chunk_t) * width, width,
+          std::copy_n(pose_part[n].data() + (std::size_t(feature_batch > 1 ? k : 0) * rows + chunk_t) * width, width,
                       h.data() + std::size_t(k) * width);
         net.state_in.apply(state.data(), ld_state, K, h.data(), width, true);
         for (const PackedDense& layer : net.hidden) {

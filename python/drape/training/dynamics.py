@@ -166,7 +166,8 @@ def rollout_loss(model, features, targets, teacher_forcing, generator):
 
 def train(data: TrainingData, curriculum: Curriculum = Curriculum(), progress=print, model=None):
     """Trains `model` (any recurrent LatentRollout; by default init_model(data)) with the
-    curriculum; returns it, its weights rounded to bfloat16 values, and the loss history."""
+    curriculum; returns it (its weights rounded to bfloat16 values, which the core streams at
+    half the bytes) and the loss history."""
     torch.manual_seed(curriculum.seed)
     rng = np.random.default_rng(curriculum.seed)
     generator = torch.Generator().manual_seed(curriculum.seed)

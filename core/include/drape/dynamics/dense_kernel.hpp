@@ -26,6 +26,11 @@ float from_bf16(std::uint16_t h);
 
 class PackedDense {
  public:
+  // Calls of at least this many rows all take one path (AMX tiles where the machine has them;
+  // below it a tile is mostly empty and AVX-512 is faster). Each row is computed on its own
+  // either way, so a row's numbers depend only on which side of this its call falls.
+  static constexpr int kUniformRows = 8;
+
   PackedDense() = default;
   // Packs columns [col0, col0 + cols) of `weight` (out x in); bias may be empty (zero).
   PackedDense(const MatrixRM& weight, Eigen::Index col0, Eigen::Index cols, const Eigen::VectorXf& bias);
