@@ -14,20 +14,6 @@
 
 namespace drape {
 
-std::uint16_t to_bf16(float x) {
-  std::uint32_t u;
-  std::memcpy(&u, &x, 4);
-  u += 0x7FFF + ((u >> 16) & 1);
-  return std::uint16_t(u >> 16);
-}
-
-float from_bf16(std::uint16_t h) {
-  const std::uint32_t u = std::uint32_t(h) << 16;
-  float f;
-  std::memcpy(&f, &u, 4);
-  return f;
-}
-
 namespace {
 
 constexpr int kPairWidth = 32;  // bf16 values per input pair of a panel: 16 columns x 2 inputs
@@ -66,10 +52,15 @@ inline V add(V a, V b) {
   for (int i = 0; i < 16; ++i) a.v[i] += b.v[i];
   return a;
 }
-// Always fused, as the AVX-512 path: left to the compiler, whether a * b + c is contracted could
-// differ between the kernel's instantiations, and a row's numbers with the rows beside it.
+// Fused wherever the target has the instruction, as the AVX-512 path: left to the compiler,
+// whether a * b + c is contracted could differ between the kernel's instantiations, and a row's
+// numbers with the rows beside it. Without the instruction there is nothing to contract to.
 inline V fma(V a, V b, V c) {
+#ifdef FP_FAST_FMAF
   for (int i = 0; i < 16; ++i) c.v[i] = std::fma(a.v[i], b.v[i], c.v[i]);
+#else
+  for (int i = 0; i < 16; ++i) c.v[i] += a.v[i] * b.v[i];
+#endif
   return c;
 }
 inline V broadcast(float x) {

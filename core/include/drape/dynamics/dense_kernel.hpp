@@ -7,6 +7,7 @@
 // weights to fp32 and multiply in fp32 (AVX-512 when built for it; the same code on plain
 // arrays otherwise); larger batches use AMX tiles where the machine has them.
 #include <Eigen/Core>
+#include <bit>
 #include <cstdint>
 #include <vector>
 
@@ -20,9 +21,14 @@ namespace drape {
 template <class T>
 using AlignedVector = std::vector<T, Eigen::aligned_allocator<T>>;
 
-// bf16 nearest to x (round to nearest even, as the hardware's conversions), and back.
-std::uint16_t to_bf16(float x);
-float from_bf16(std::uint16_t h);
+// bf16 nearest to x (round to nearest even, as the hardware's conversions), and back. Inline:
+// the portable kernel widens every weight with from_bf16.
+inline std::uint16_t to_bf16(float x) {
+  std::uint32_t u = std::bit_cast<std::uint32_t>(x);
+  u += 0x7FFF + ((u >> 16) & 1);
+  return std::uint16_t(u >> 16);
+}
+inline float from_bf16(std::uint16_t h) { return std::bit_cast<float>(std::uint32_t(h) << 16); }
 
 class PackedDense {
  public:
