@@ -59,9 +59,9 @@ bool available() {
 }
 
 // Two 16-column blocks of y at a time, in the 2 x 2 pattern that keeps four independent tile
-// products in flight (tiles are not renamed, so a product waits on the one before it into the
-// same accumulator): tmm0, tmm1 += x_hi W^T and tmm2, tmm3 += x_lo W^T for the two blocks; tmm4,
-// tmm5: x high, low (m x 32 bf16); tmm6, tmm7: the blocks' W^T (high, then low parts).
+// products in flight (products into one accumulator run one after another): tmm0, tmm1 +=
+// x_hi W^T and tmm2, tmm3 += x_lo W^T for the two blocks; tmm4, tmm5: x high, low (m x 32
+// bf16); tmm6, tmm7: the blocks' W^T (high, then low parts).
 template <int BLOCKS>
 void blocks(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int nt0, const std::uint16_t* a_hi,
             const std::uint16_t* a_lo, int k_pad, float* c, int ldy, float* low_sum) {

@@ -100,7 +100,6 @@ void panel(const float* x, int ldx, int in, const std::uint16_t* hi, const std::
   const int pairs = in / 2;
   int p = 0;
   for (; p + U <= pairs; p += U) {
-#pragma GCC unroll 4
     for (int u = 0; u < U; ++u) {
       prefetch(hi + std::size_t(p + u) * kPairWidth, kAhead);
       pair_fma<ROWS, S>(x, ldx, p + u, hi, acc + 2 * u);
@@ -115,12 +114,13 @@ void panel(const float* x, int ldx, int in, const std::uint16_t* hi, const std::
     if constexpr (LO) pair_fma<ROWS, S>(x, ldx, p, lo, acc);
   }
   if (in % 2) {  // the last input alone: its pair's odd half is padding and x has no value there
-    for (const std::uint16_t* w : {hi, lo}) {
-      if (!LO && w == lo) break;
+    const auto last_input = [&](const std::uint16_t* w) {
       V even, odd;
       widen(w + std::size_t(pairs) * kPairWidth, even, odd);
       for (int r = 0; r < ROWS; ++r) acc[r * S] = fma(broadcast(x[std::size_t(r) * ldx + in - 1]), even, acc[r * S]);
-    }
+    };
+    last_input(hi);
+    if constexpr (LO) last_input(lo);
   }
   for (int r = 0; r < ROWS; ++r) {
     V sum = load(y + std::size_t(r) * ldy);
