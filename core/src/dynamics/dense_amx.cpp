@@ -64,13 +64,14 @@ bool available() {
 // bf16); tmm6, tmm7: the blocks' W^T (high, then low parts).
 template <int BLOCKS>
 void blocks(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int nt0, const std::uint16_t* a_hi,
-            const std::uint16_t* a_lo, int k_pad, float* c, int ldy, float* low_sum) {
+            const std::uint16_t* a_lo, int k_pad, const float* start, int ld_start, float* c, int ldy,
+            float* low_sum) {
   constexpr std::size_t kTile = 16 * 16 * 2;
   const auto b = [&](int block, int kt) { return (std::size_t(nt0 + block) * k_tiles + kt) * kTile; };
-  _tile_loadd(0, c, ldy * 4);
+  _tile_loadd(0, start, ld_start * 4);
   _tile_zero(2);
   if constexpr (BLOCKS == 2) {
-    _tile_loadd(1, c + 16, ldy * 4);
+    _tile_loadd(1, start + 16, ld_start * 4);
     _tile_zero(3);
   }
   for (int kt = 0; kt < k_tiles; ++kt) {
@@ -100,7 +101,7 @@ void blocks(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int n
 }
 
 void apply(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int n_tiles, const float* x, int ldx,
-           int rows, int in, float* y, int ldy) {
+           int rows, int in, const float* start, int ld_start, float* y, int ldy) {
   const int k_pad = 32 * k_tiles;
   thread_local AlignedVector<std::uint16_t> a_hi, a_lo;
   a_hi.resize(std::size_t(16) * k_pad);
@@ -114,12 +115,13 @@ void apply(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int n_
     for (int t : {6, 7}) cfg.rows[t] = 16, cfg.colsb[t] = 64;
     _tile_loadconfig(&cfg);
     float* c = y + std::size_t(r0) * ldy;
+    const float* s = start + std::size_t(r0) * ld_start;
     for (int nt = 0; nt < n_tiles; nt += 2) {
       const int width = std::min(2, n_tiles - nt);
       if (width == 2) {
-        blocks<2>(hi, lo, k_tiles, nt, a_hi.data(), a_lo.data(), k_pad, c + 16 * nt, ldy, low_sum);
+        blocks<2>(hi, lo, k_tiles, nt, a_hi.data(), a_lo.data(), k_pad, s + 16 * nt, ld_start, c + 16 * nt, ldy, low_sum);
       } else {
-        blocks<1>(hi, lo, k_tiles, nt, a_hi.data(), a_lo.data(), k_pad, c + 16 * nt, ldy, low_sum);
+        blocks<1>(hi, lo, k_tiles, nt, a_hi.data(), a_lo.data(), k_pad, s + 16 * nt, ld_start, c + 16 * nt, ldy, low_sum);
       }
       for (int r = 0; r < m; ++r) {
         float* row = c + std::size_t(r) * ldy + 16 * nt;
@@ -134,7 +136,8 @@ void apply(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int n_
 #else
 
 bool available() { return false; }
-void apply(const std::uint16_t*, const std::uint16_t*, int, int, const float*, int, int, int, float*, int) {}
+void apply(const std::uint16_t*, const std::uint16_t*, int, int, const float*, int, int, int, const float*, int, float*,
+           int) {}
 
 #endif
 

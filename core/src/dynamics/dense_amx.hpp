@@ -11,9 +11,10 @@ namespace drape::amx {
 // True when AMX is compiled in and this process may use it (asked of the OS once).
 bool available();
 
-// y (rows x 16 n_tiles, row stride ldy) += x (rows x in, row stride ldx) * W^T, with W^T in
-// PackedDense's layout (tiles of 16 input pairs x 16 columns); lo may be null.
+// y (rows x 16 n_tiles, row stride ldy) = start (row stride ld_start, 0 for one row for all)
+// + x (rows x in, row stride ldx) * W^T, with W^T in PackedDense's layout (tiles of 16 input
+// pairs x 16 columns); lo may be null.
 void apply(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int n_tiles, const float* x, int ldx,
-           int rows, int in, float* y, int ldy);
+           int rows, int in, const float* start, int ld_start, float* y, int ldy);
 
 }  // namespace drape::amx

@@ -86,12 +86,13 @@ inline void pair_fma(const float* x, int ldx, int p, const std::uint16_t* w, V* 
   }
 }
 
-// ROWS batch rows through one panel (16 columns): y += x * W^T. The panel's input pairs are one
+// ROWS batch rows through one panel (16 columns): y = start + x * W^T. The panel's input pairs are one
 // linear stream. Each row sums into 2U accumulators, two pairs at a time, enough chains to hide
 // the FMA latency at one row; the order is the same for any ROWS, so a row's numbers do not
 // depend on the rows beside it.
 template <int ROWS, bool LO>
-void panel(const float* x, int ldx, int in, const std::uint16_t* hi, const std::uint16_t* lo, float* y, int ldy) {
+void panel(const float* x, int ldx, int in, const std::uint16_t* hi, const std::uint16_t* lo, const float* start,
+           int ld_start, float* y, int ldy) {
   constexpr int U = 2;
   constexpr int S = 2 * U;    // accumulators per row
   constexpr int kAhead = 16;  // pairs (cache lines) prefetched ahead of use
@@ -123,13 +124,14 @@ void panel(const float* x, int ldx, int in, const std::uint16_t* hi, const std::
     if constexpr (LO) last_input(lo);
   }
   for (int r = 0; r < ROWS; ++r) {
-    V sum = load(y + std::size_t(r) * ldy);
+    V sum = load(start + std::size_t(r) * ld_start);
     for (int a = 0; a < S; ++a) sum = add(sum, acc[r * S + a]);
     store(y + std::size_t(r) * ldy, sum);
   }
 }
 
-using PanelFn = void (*)(const float*, int, int, const std::uint16_t*, const std::uint16_t*, float*, int);
+using PanelFn = void (*)(const float*, int, int, const std::uint16_t*, const std::uint16_t*, const float*, int, float*,
+                         int);
 
 template <bool LO>
 constexpr std::array<PanelFn, 4> panels_by_rows() {
@@ -161,12 +163,14 @@ PackedDense::PackedDense(const MatrixRM& weight, Eigen::Index col0, Eigen::Index
   for (int o = 0; o < bias.size(); ++o) bias_[o] = bias[o];
 }
 
-void PackedDense::apply(const float* x, int ldx, int rows, float* y, int ldy, bool accumulate) const {
-  if (!accumulate)
-    for (int r = 0; r < rows; ++r) std::memcpy(y + std::size_t(r) * ldy, bias_.data(), sizeof(float) * padded_);
+void PackedDense::apply(const float* x, int ldx, int rows, float* y, int ldy) const {
+  apply(x, ldx, rows, bias_.data(), 0, y, ldy);
+}
+
+void PackedDense::apply(const float* x, int ldx, int rows, const float* start, int ld_start, float* y, int ldy) const {
   const std::uint16_t* lo = lo_.empty() ? nullptr : lo_.data();
   if (rows >= kUniformRows && amx::available()) {
-    amx::apply(hi_.data(), lo, k_tiles_, padded_ / 16, x, ldx, rows, in_, y, ldy);
+    amx::apply(hi_.data(), lo, k_tiles_, padded_ / 16, x, ldx, rows, in_, start, ld_start, y, ldy);
     return;
   }
   const std::size_t panel_size = std::size_t(16) * k_tiles_ * kPairWidth;
@@ -175,7 +179,9 @@ void PackedDense::apply(const float* x, int ldx, int rows, float* y, int ldy, bo
   for (int p = 0; p < padded_ / 16; ++p)
     for (int r0 = 0; r0 < rows; r0 += 4)
       by_rows[std::min(4, rows - r0) - 1](x + std::size_t(r0) * ldx, ldx, in_, hi_.data() + p * panel_size,
-                                          lo ? lo + p * panel_size : nullptr, y + std::size_t(r0) * ldy + 16 * p, ldy);
+                                          lo ? lo + p * panel_size : nullptr,
+                                          start + std::size_t(r0) * ld_start + 16 * p, ld_start,
+                                          y + std::size_t(r0) * ldy + 16 * p, ldy);
 }
 
 }  // namespace drape

@@ -218,10 +218,9 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
         const PackedNet& net = nets[n];
         int width = net.state_in.padded_out();
         h.resize(std::size_t(K) * width);
-        for (int k = 0; k < K; ++k)
-          std::copy_n(pose_part[n].data() + (std::size_t(feature_batch > 1 ? k : 0) * rows + chunk_t) * width, width,
-                      h.data() + std::size_t(k) * width);
-        net.state_in.apply(state.data(), ld_state, K, h.data(), width, true);
+        // Each row starts from its sequence's pose part at this frame (one sequence: the same).
+        net.state_in.apply(state.data(), ld_state, K, pose_part[n].data() + std::size_t(chunk_t) * width,
+                           feature_batch > 1 ? rows * width : 0, h.data(), width);
         for (const PackedDense& layer : net.hidden) {
           activation::gelu(h.data(), std::size_t(K) * width);
           next.resize(std::size_t(K) * layer.padded_out());

@@ -49,15 +49,19 @@ class PackedDense {
   std::size_t weight_bytes() const { return sizeof(std::uint16_t) * (hi_.size() + lo_.size()); }
 
   // y (rows x padded_out, row stride ldy) = bias + x (rows x in, row stride ldx) * W^T.
-  // With accumulate, y is added to instead of starting from the bias.
-  void apply(const float* x, int ldx, int rows, float* y, int ldy, bool accumulate = false) const;
+  void apply(const float* x, int ldx, int rows, float* y, int ldy) const;
+  // The same from `start` (rows x padded_out, row stride ld_start; 0 starts every row from the
+  // same one) instead of the bias. The kernels read the start values as they begin each block
+  // of y: copying them into y first cost a fifth of an AMX layer, its vector stores stalling
+  // the tile loads that read them back.
+  void apply(const float* x, int ldx, int rows, const float* start, int ld_start, float* y, int ldy) const;
 
  private:
   int in_ = 0, out_ = 0, padded_ = 0;
   int k_tiles_ = 0;                 // input pairs padded to whole AMX tiles of 16 pairs
   AlignedVector<std::uint16_t> hi_;  // [padded_ / 16][16 * k_tiles_][16][2]
   AlignedVector<std::uint16_t> lo_;  // the same layout; empty when every weight is a bf16 value
-  std::vector<float> bias_;          // padded
+  AlignedVector<float> bias_;        // padded
 };
 
 }  // namespace drape
