@@ -1,8 +1,9 @@
 #include "dense_amx.hpp"
 
 #include <algorithm>
-#include <vector>
+#include <cstring>
 
+#include "activations.hpp"
 #include "drape/dynamics/dense_kernel.hpp"
 
 #if defined(__AMX_BF16__) && defined(__AMX_TILE__) && defined(__AVX512BF16__)
@@ -26,46 +27,13 @@ struct TileConfig {
   std::uint8_t rows[16] = {};
 };
 
-// x rows (up to 16) as bf16 high and low parts, [row][k], zero-padded to 32 * k_tiles.
-void split_rows(const float* x, int ldx, int rows, int in, int k_pad, std::uint16_t* hi, std::uint16_t* lo) {
-  for (int r = 0; r < 16; ++r) {
-    std::uint16_t* h = hi + std::size_t(r) * k_pad;
-    std::uint16_t* l = lo + std::size_t(r) * k_pad;
-    int k = 0;
-    if (r < rows) {
-      const float* row = x + std::size_t(r) * ldx;
-      for (; k + 16 <= in; k += 16) {
-        const __m512 v = _mm512_loadu_ps(row + k);
-        const __m256bh vh = _mm512_cvtneps_pbh(v);
-        const __m512 back = _mm512_castsi512_ps(_mm512_slli_epi32(_mm512_cvtepu16_epi32((__m256i)vh), 16));
-        const __m256bh vl = _mm512_cvtneps_pbh(_mm512_sub_ps(v, back));
-        _mm256_storeu_si256(reinterpret_cast<__m256i*>(h + k), (__m256i)vh);
-        _mm256_storeu_si256(reinterpret_cast<__m256i*>(l + k), (__m256i)vl);
-      }
-      for (; k < in; ++k) {
-        h[k] = to_bf16(row[k]);
-        l[k] = to_bf16(row[k] - from_bf16(h[k]));
-      }
-    }
-    for (; k < k_pad; ++k) h[k] = l[k] = 0;
-  }
-}
-
-}  // namespace
-
-bool available() {
-  static const bool ok = syscall(SYS_arch_prctl, kArchReqXcompPerm, kXfeatureXtiledata) == 0;
-  return ok;
-}
-
-// Two 16-column blocks of y at a time, in the 2 x 2 pattern that keeps four independent tile
-// products in flight (products into one accumulator run one after another): tmm0, tmm1 +=
-// x_hi W^T and tmm2, tmm3 += x_lo W^T for the two blocks; tmm4, tmm5: x high, low (m x 32
-// bf16); tmm6, tmm7: the blocks' W^T (high, then low parts).
+// Products for two 16-column blocks of y at a time, in the 2 x 2 pattern that keeps four
+// independent tile products in flight (products into one accumulator run one after another):
+// tmm0, tmm1 = start + x_hi W^T and tmm2, tmm3 = x_lo W^T (+ x_hi W_lo^T) for the two blocks;
+// tmm4, tmm5: x high, low (m x 32 bf16); tmm6, tmm7: the blocks' W^T (high, then low parts).
 template <int BLOCKS>
-void blocks(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int nt0, const std::uint16_t* a_hi,
-            const std::uint16_t* a_lo, int k_pad, const float* start, int ld_start, float* c, int ldy,
-            float* low_sum) {
+void products(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int nt0, const std::uint16_t* a_hi,
+              const std::uint16_t* a_lo, int k_pad, const float* start, int ld_start) {
   constexpr std::size_t kTile = 16 * 16 * 2;
   const auto b = [&](int block, int kt) { return (std::size_t(nt0 + block) * k_tiles + kt) * kTile; };
   _tile_loadd(0, start, ld_start * 4);
@@ -92,52 +60,138 @@ void blocks(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int n
       if constexpr (BLOCKS == 2) _tile_dpbf16ps(3, 4, 7);
     }
   }
-  _tile_stored(0, c, ldy * 4);
-  _tile_stored(2, low_sum, 32 * 4);
+}
+
+// Up to 16 rows x 32 columns of sums as the tiles leave them.
+struct alignas(64) Staged {
+  float sum[16 * 32], low[16 * 32];
+};
+
+template <int BLOCKS>
+void stage(Staged& st) {
+  _tile_stored(0, st.sum, 32 * 4);
+  _tile_stored(2, st.low, 32 * 4);
   if constexpr (BLOCKS == 2) {
-    _tile_stored(1, c + 16, ldy * 4);
-    _tile_stored(3, low_sum + 16, 32 * 4);
+    _tile_stored(1, st.sum + 16, 32 * 4);
+    _tile_stored(3, st.low + 16, 32 * 4);
   }
 }
 
-void apply(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int n_tiles, const float* x, int ldx,
-           int rows, int in, const float* start, int ld_start, float* y, int ldy) {
-  const int k_pad = 32 * k_tiles;
-  thread_local AlignedVector<std::uint16_t> a_hi, a_lo;
-  a_hi.resize(std::size_t(16) * k_pad);
-  a_lo.resize(a_hi.size());
-  alignas(64) float low_sum[16 * 32];
-  for (int r0 = 0; r0 < rows; r0 += 16) {
-    const int m = std::min(16, rows - r0);
-    split_rows(x + std::size_t(r0) * ldx, ldx, m, in, k_pad, a_hi.data(), a_lo.data());
-    TileConfig cfg;
-    for (int t = 0; t < 6; ++t) cfg.rows[t] = std::uint8_t(m), cfg.colsb[t] = 64;
-    for (int t : {6, 7}) cfg.rows[t] = 16, cfg.colsb[t] = 64;
-    _tile_loadconfig(&cfg);
-    float* c = y + std::size_t(r0) * ldy;
-    const float* s = start + std::size_t(r0) * ld_start;
-    for (int nt = 0; nt < n_tiles; nt += 2) {
-      const int width = std::min(2, n_tiles - nt);
-      if (width == 2) {
-        blocks<2>(hi, lo, k_tiles, nt, a_hi.data(), a_lo.data(), k_pad, s + 16 * nt, ld_start, c + 16 * nt, ldy, low_sum);
-      } else {
-        blocks<1>(hi, lo, k_tiles, nt, a_hi.data(), a_lo.data(), k_pad, s + 16 * nt, ld_start, c + 16 * nt, ldy, low_sum);
-      }
-      for (int r = 0; r < m; ++r) {
-        float* row = c + std::size_t(r) * ldy + 16 * nt;
-        for (int j = 0; j < 16 * width; j += 16)
-          _mm512_storeu_ps(row + j, _mm512_add_ps(_mm512_loadu_ps(row + j), _mm512_load_ps(low_sum + 32 * r + j)));
+__m512 activate(Activation act, __m512 v) {
+  switch (act) {
+    case Activation::kGelu: return activation::gelu(v);
+    case Activation::kSoftplus: return activation::softplus(v);
+    case Activation::kNone: break;
+  }
+  return v;
+}
+
+// The staged rows [r0, r0 + m) of columns [col0, col0 + cols): both sums added, the activation
+// applied, written as fp32 and/or as the bf16 parts of the next layer's input (whose inputs past
+// a last 16-column block are padding, kept zero).
+void finish(const Staged& st, int r0, int m, int col0, int cols, const Output& out) {
+  for (int r = 0; r < m; ++r) {
+    const std::size_t row = std::size_t(r0 + r);
+    for (int j = 0; j < cols; j += 16) {
+      const __m512 v = activate(out.act, _mm512_add_ps(_mm512_load_ps(st.sum + 32 * r + j), _mm512_load_ps(st.low + 32 * r + j)));
+      if (out.y) _mm512_storeu_ps(out.y + row * out.ldy + col0 + j, v);
+      if (out.hi) {
+        const __m256bh vh = _mm512_cvtneps_pbh(v);
+        const __m512 back = _mm512_castsi512_ps(_mm512_slli_epi32(_mm512_cvtepu16_epi32((__m256i)vh), 16));
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(out.hi + row * out.k_pad + col0 + j), (__m256i)vh);
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(out.lo + row * out.k_pad + col0 + j),
+                            (__m256i)_mm512_cvtneps_pbh(_mm512_sub_ps(v, back)));
       }
     }
-    _tile_release();
+    if (out.hi && cols == 16 && col0 + 32 <= out.k_pad) {
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out.hi + row * out.k_pad + col0 + 16), _mm256_setzero_si256());
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out.lo + row * out.k_pad + col0 + 16), _mm256_setzero_si256());
+    }
   }
 }
+
+// Loads the configuration for m-row products unless it is the one loaded (reading it back is
+// cheap, and another library in this thread may have loaded its own).
+void configure(int m) {
+  TileConfig cfg;
+  for (int t = 0; t < 6; ++t) cfg.rows[t] = std::uint8_t(m), cfg.colsb[t] = 64;
+  for (int t : {6, 7}) cfg.rows[t] = 16, cfg.colsb[t] = 64;
+  TileConfig loaded;
+  _tile_storeconfig(&loaded);
+  if (std::memcmp(&loaded, &cfg, sizeof cfg) != 0) _tile_loadconfig(&cfg);
+}
+
+}  // namespace
+
+bool available() {
+  static const bool ok = syscall(SYS_arch_prctl, kArchReqXcompPerm, kXfeatureXtiledata) == 0;
+  return ok;
+}
+
+void split(const float* x, int ldx, int rows, int in, int k_tiles, std::uint16_t* hi, std::uint16_t* lo) {
+  const int k_pad = 32 * k_tiles;
+  for (int r = 0; r < (rows + 15) / 16 * 16; ++r) {
+    std::uint16_t* h = hi + std::size_t(r) * k_pad;
+    std::uint16_t* l = lo + std::size_t(r) * k_pad;
+    int k = 0;
+    if (r < rows) {
+      const float* row = x + std::size_t(r) * ldx;
+      for (; k + 16 <= in; k += 16) {
+        const __m512 v = _mm512_loadu_ps(row + k);
+        const __m256bh vh = _mm512_cvtneps_pbh(v);
+        const __m512 back = _mm512_castsi512_ps(_mm512_slli_epi32(_mm512_cvtepu16_epi32((__m256i)vh), 16));
+        const __m256bh vl = _mm512_cvtneps_pbh(_mm512_sub_ps(v, back));
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(h + k), (__m256i)vh);
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(l + k), (__m256i)vl);
+      }
+      for (; k < in; ++k) {
+        h[k] = to_bf16(row[k]);
+        l[k] = to_bf16(row[k] - from_bf16(h[k]));
+      }
+    }
+    for (; k < k_pad; ++k) h[k] = l[k] = 0;
+  }
+}
+
+void apply(const std::uint16_t* w_hi, const std::uint16_t* w_lo, int k_tiles, const std::uint16_t* x_hi,
+           const std::uint16_t* x_lo, int rows, int nt0, int nt1, const float* start, int ld_start, const Output& out) {
+  const int k_pad = 32 * k_tiles;
+  Staged staged[2];
+  for (int r0 = 0; r0 < rows; r0 += 16) {
+    const int m = std::min(16, rows - r0);
+    configure(m);
+    const std::uint16_t* a_hi = x_hi + std::size_t(r0) * k_pad;
+    const std::uint16_t* a_lo = x_lo + std::size_t(r0) * k_pad;
+    const float* s = start + std::size_t(r0) * ld_start;
+    // Software-pipelined: the vector work of finishing one pair of blocks is issued behind the
+    // next pair's tile products, so that it runs while the tile unit multiplies.
+    for (int nt = nt0, i = 0; nt < nt1; nt += 2, ++i) {
+      const bool pair = nt + 1 < nt1;
+      if (pair) {
+        products<2>(w_hi, w_lo, k_tiles, nt, a_hi, a_lo, k_pad, s + 16 * nt, ld_start);
+      } else {
+        products<1>(w_hi, w_lo, k_tiles, nt, a_hi, a_lo, k_pad, s + 16 * nt, ld_start);
+      }
+      if (i > 0) finish(staged[(i - 1) & 1], r0, m, 16 * (nt - 2), 32, out);
+      if (pair) {
+        stage<2>(staged[i & 1]);
+      } else {
+        stage<1>(staged[i & 1]);
+      }
+      if (nt + 2 >= nt1) finish(staged[i & 1], r0, m, 16 * nt, pair ? 32 : 16, out);
+    }
+  }
+}
+
+void release() { _tile_release(); }
 
 #else
 
 bool available() { return false; }
-void apply(const std::uint16_t*, const std::uint16_t*, int, int, const float*, int, int, int, const float*, int, float*,
-           int) {}
+void split(const float*, int, int, int, int, std::uint16_t*, std::uint16_t*) {}
+void apply(const std::uint16_t*, const std::uint16_t*, int, const std::uint16_t*, const std::uint16_t*, int, int, int,
+           const float*, int, const Output&) {}
+void release() {}
 
 #endif
 

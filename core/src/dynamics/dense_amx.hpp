@@ -1,20 +1,40 @@
 #pragma once
-// Dense layers on AMX tiles, for calls of PackedDense::kUniformRows rows or more. The fp32 inputs are split into bf16
-// high and low parts, and x*w ~ x_hi w_hi + x_lo w_hi (+ x_hi w_lo for weights with a low part)
-// is accumulated in fp32 by the tile unit: about 16 significant bits of each input, within 1e-5
-// of fp32 per product, at several times the AVX-512 rate. Only built where the compiler targets
-// AMX-BF16; used when the OS allows it.
+// Dense layers on AMX tiles, for calls of PackedDense::kUniformRows rows or more. The fp32 inputs
+// are split into bf16 high and low parts, and x*w ~ x_hi w_hi + x_lo w_hi (+ x_hi w_lo for
+// weights with a low part) is accumulated in fp32 by the tile unit: about 16 significant bits of
+// each input, within 1e-5 of fp32 per product, at several times the AVX-512 rate. Only built
+// where the compiler targets AMX-BF16; used when the OS allows it.
 #include <cstdint>
+
+#include "drape/dynamics/dense_kernel.hpp"
 
 namespace drape::amx {
 
 // True when AMX is compiled in and this process may use it (asked of the OS once).
 bool available();
 
-// y (rows x 16 n_tiles, row stride ldy) = start (row stride ld_start, 0 for one row for all)
-// + x (rows x in, row stride ldx) * W^T, with W^T in PackedDense's layout (tiles of 16 input
-// pairs x 16 columns); lo may be null.
-void apply(const std::uint16_t* hi, const std::uint16_t* lo, int k_tiles, int n_tiles, const float* x, int ldx,
-           int rows, int in, const float* start, int ld_start, float* y, int ldy);
+// x (rows x in, row stride ldx) as bf16 high and low parts, each [rows padded to 16][32 k_tiles],
+// zero-padded.
+void split(const float* x, int ldx, int rows, int in, int k_tiles, std::uint16_t* hi, std::uint16_t* lo);
+
+// Where a layer's outputs go, after the activation: fp32 rows (y, row stride ldy) and/or the bf16
+// parts of the next layer's input, as split() leaves them (hi, lo, row stride k_pad).
+struct Output {
+  Activation act = Activation::kNone;
+  float* y = nullptr;
+  int ldy = 0;
+  std::uint16_t *hi = nullptr, *lo = nullptr;
+  int k_pad = 0;
+};
+
+// Columns [16 nt0, 16 nt1) of act(start + x W^T) into out, for start rows of stride ld_start (0:
+// one row for all), x split as above and W^T in PackedDense's layout (tiles of 16 input pairs x
+// 16 columns); w_lo may be null. Configures the tiles unless they are configured for these rows
+// (the configuration stays for the next call: loading it costs as much as a few tile products).
+void apply(const std::uint16_t* w_hi, const std::uint16_t* w_lo, int k_tiles, const std::uint16_t* x_hi,
+           const std::uint16_t* x_lo, int rows, int nt0, int nt1, const float* start, int ld_start, const Output& out);
+
+// Gives the tile registers back to the OS's init state; a thread calls it when done with apply.
+void release();
 
 }  // namespace drape::amx

@@ -157,17 +157,19 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
   }
 
   const int workers = std::clamp(threads, 1, 4);
-  std::array<std::array<MatrixRM, 4>, 2> outputs;  // [step parity][net]: K x D
-  for (auto& per_net : outputs)
-    for (auto& o : per_net) o.resize(K, D);
+  int ld = 0;  // row stride of the forces
+  for (const PackedNet& net : nets) ld = std::max(ld, (net.hidden.empty() ? net.state_in : net.hidden.back()).padded_out());
+  // [step parity][net]: K x ld. A worker writes its networks' forces for the next step while the
+  // others may still read this step's.
+  std::array<std::array<Buffer, 4>, 2> forces;
+  for (auto& per_net : forces)
+    for (Buffer& f : per_net) f.assign(std::size_t(K) * ld, 0.0f);
   SpinBarrier barrier(workers);
   std::atomic<long> failed_frame{-1}, failed_batch{-1};
 
   std::mutex failure_lock;
   std::exception_ptr failure;
   const auto work = [&](int worker) {
-    std::vector<int> mine;
-    for (int n = worker; n < 4; n += workers) mine.push_back(n);
     MatrixRM z = z0, v = v0;
     const int ld_state = (S + 15) / 16 * 16;
     Buffer state(std::size_t(K) * ld_state, 0.0f);
@@ -183,8 +185,18 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
     };
     refresh_state();
     const Eigen::RowVectorXf z_ref = model.z_ref.transpose();
-    std::array<Buffer, 4> pose_part;  // per net: (feature_batch * kChunk) x padded hidden
-    Buffer standardized, h, next;
+    std::vector<int> mine;
+    for (int n = worker; n < 4; n += workers) mine.push_back(n);
+    // Per network of this worker, its hidden layers' outputs, held as the next layer reads them.
+    std::array<std::vector<DenseInput>, 4> hidden;
+    for (int n : mine) {
+      hidden[n].resize(nets[n].hidden.size());
+      for (std::size_t l = 0; l < hidden[n].size(); ++l)
+        hidden[n][l].hold(K, (l == 0 ? nets[n].state_in : nets[n].hidden[l - 1]).out());
+    }
+    std::array<Buffer, 4> pose_part;  // per net: (feature_batch * chunk rows) x padded width
+    Buffer standardized;
+    DenseInput state_input;
     for (int t = 1; t < frames; ++t) {
       const int chunk_t = (t - 1) % kChunk;
       const int len = std::min(kChunk, frames - (t - chunk_t));
@@ -210,37 +222,42 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
                         pose_part[n].data() + std::size_t(b) * rows * width, width);
         }
       }
-      auto& out = outputs[t & 1];
+      state_input.prepare(state.data(), ld_state, K, S);
+      auto& out = forces[t & 1];
       // Alternating the order of this worker's networks each step leaves the weights used last
       // in cache for the next step's first network.
       if (mine.size() > 1) std::reverse(mine.begin(), mine.end());
       for (int n : mine) {
         const PackedNet& net = nets[n];
-        int width = net.state_in.padded_out();
-        h.resize(std::size_t(K) * width);
         // Each row starts from its sequence's pose part at this frame (one sequence: the same).
-        net.state_in.apply(state.data(), ld_state, K, pose_part[n].data() + std::size_t(chunk_t) * width,
-                           feature_batch > 1 ? rows * width : 0, h.data(), width);
-        for (const PackedDense& layer : net.hidden) {
-          activation::gelu(h.data(), std::size_t(K) * width);
-          next.resize(std::size_t(K) * layer.padded_out());
-          layer.apply(h.data(), width, K, next.data(), layer.padded_out());
-          width = layer.padded_out();
-          std::swap(h, next);
+        const int width = net.state_in.padded_out();
+        const float* pose = pose_part[n].data() + std::size_t(chunk_t) * width;
+        const int ld_pose = feature_batch > 1 ? rows * width : 0;
+        const Activation last = net.positive ? Activation::kSoftplus : Activation::kNone;
+        const DenseInput* input = &state_input;
+        for (std::size_t l = 0; l <= net.hidden.size(); ++l) {
+          const PackedDense& layer = l == 0 ? net.state_in : net.hidden[l - 1];
+          const float* start = l == 0 ? pose : layer.bias();
+          const int ld_start = l == 0 ? ld_pose : 0;
+          if (l < net.hidden.size()) {
+            layer.apply(*input, start, ld_start, Activation::kGelu, hidden[n][l], 0, layer.blocks());
+            input = &hidden[n][l];
+          } else {
+            layer.apply(*input, start, ld_start, last, out[n].data(), ld, 0, layer.blocks());
+          }
         }
-        if (net.positive) activation::softplus(h.data(), std::size_t(K) * width);
-        for (int k = 0; k < K; ++k)
-          out[n].row(k) = Eigen::Map<const Eigen::RowVectorXf>(h.data() + std::size_t(k) * width, D);
       }
       if (workers > 1 && !barrier.wait()) return;
       // Every worker integrates the same numbers into its own copy of the state, so no second
-      // barrier is needed; the outputs are double-buffered by step parity.
+      // barrier is needed.
       const float ap = float(gains.pose), ad = float(gains.damping), as = float(gains.spring);
+      const auto force = [&](int n, int k) {
+        return Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(out[n].data() + std::size_t(k) * ld, D);
+      };
       for (int k = 0; k < K; ++k) {
         auto zk = z.row(k);
         auto vk = v.row(k);
-        const auto g = out[kPoseForce].row(k).array(), kappa = out[kStiffness].row(k).array(),
-                   c = out[kDamping].row(k).array(), m = out[kMass].row(k).array();
+        const auto g = force(kPoseForce, k), kappa = force(kStiffness, k), c = force(kDamping, k), m = force(kMass, k);
         if (model.integrator == Integrator::kImplicitSpringDamper)
           vk = (m * vk.array() + ap * g - as * kappa * (zk - z_ref).array()) / (m + ad * c + as * kappa);
         else
@@ -275,6 +292,7 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
       if (!failure) failure = std::current_exception();
       barrier.abort();
     }
+    amx_release();
   };
   std::vector<std::thread> pool;
   try {

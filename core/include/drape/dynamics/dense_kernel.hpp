@@ -30,6 +30,32 @@ inline std::uint16_t to_bf16(float x) {
 }
 inline float from_bf16(std::uint16_t h) { return std::bit_cast<float>(std::uint32_t(h) << 16); }
 
+class PackedDense;
+
+// Applied by the kernel to each output as it is written.
+enum class Activation { kNone, kGelu, kSoftplus };
+
+// A layer's input rows as the kernel reads them, for any number of calls on blocks of the
+// layer's columns. With AMX (kUniformRows rows or more) they are held as bf16 high and low
+// parts, otherwise as fp32. prepare() takes rows from elsewhere (fp32 rows are then read in
+// place, so they must outlive the calls); hold() makes room for a layer to write its outputs
+// into, already in the form the next layer reads.
+class DenseInput {
+ public:
+  void prepare(const float* x, int ldx, int rows, int in);
+  void hold(int rows, int in);
+  int rows() const { return rows_; }
+
+ private:
+  friend class PackedDense;
+  void size(int rows, int in);
+  const float* x_ = nullptr;
+  int ldx_ = 0, rows_ = 0, in_ = 0;
+  bool split_ = false;
+  AlignedVector<std::uint16_t> hi_, lo_;  // split: [rows padded to 16][inputs padded to 32]
+  AlignedVector<float> held_;             // not split, from hold(): [rows][inputs padded to 16]
+};
+
 class PackedDense {
  public:
   // Calls of at least this many rows all take one path (AMX tiles where the machine has them;
@@ -47,6 +73,7 @@ class PackedDense {
   // True when every weight is a bf16 value, so the layer streams 2 bytes per weight.
   bool exact_bf16() const { return lo_.empty(); }
   std::size_t weight_bytes() const { return sizeof(std::uint16_t) * (hi_.size() + lo_.size()); }
+  const float* bias() const { return bias_.data(); }  // padded_out values
 
   // y (rows x padded_out, row stride ldy) = bias + x (rows x in, row stride ldx) * W^T.
   void apply(const float* x, int ldx, int rows, float* y, int ldy) const;
@@ -56,6 +83,16 @@ class PackedDense {
   // the tile loads that read them back.
   void apply(const float* x, int ldx, int rows, const float* start, int ld_start, float* y, int ldy) const;
 
+  // Blocks of 32 output columns (the last may have 16): the units in which threads share a layer.
+  int blocks() const { return (padded_ / 16 + 1) / 2; }
+  // Blocks [b0, b1) of act(start + x W^T), for x with this layer's input count: into fp32 rows y
+  // (row stride ldy), or into `next`, held for the next layer (its rows, this layer's out()).
+  // Leaves the AMX tiles configured for the next call (amx_release() hands them back).
+  void apply(const DenseInput& x, const float* start, int ld_start, Activation act, float* y, int ldy, int b0,
+             int b1) const;
+  void apply(const DenseInput& x, const float* start, int ld_start, Activation act, DenseInput& next, int b0,
+             int b1) const;
+
  private:
   int in_ = 0, out_ = 0, padded_ = 0;
   int k_tiles_ = 0;                 // input pairs padded to whole AMX tiles of 16 pairs
@@ -63,5 +100,8 @@ class PackedDense {
   AlignedVector<std::uint16_t> lo_;  // the same layout; empty when every weight is a bf16 value
   AlignedVector<float> bias_;        // padded
 };
+
+// Done with the kernel on this thread: frees its AMX tile state, if any.
+void amx_release();
 
 }  // namespace drape
