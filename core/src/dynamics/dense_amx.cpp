@@ -156,29 +156,25 @@ void split(const float* x, int ldx, int rows, int in, int k_tiles, std::uint16_t
 void apply(const std::uint16_t* w_hi, const std::uint16_t* w_lo, int k_tiles, const std::uint16_t* x_hi,
            const std::uint16_t* x_lo, int rows, int nt0, int nt1, const float* start, int ld_start, const Output& out) {
   const int k_pad = 32 * k_tiles;
-  Staged staged[2];
+  Staged staged;
   for (int r0 = 0; r0 < rows; r0 += 16) {
     const int m = std::min(16, rows - r0);
     configure(m);
     const std::uint16_t* a_hi = x_hi + std::size_t(r0) * k_pad;
     const std::uint16_t* a_lo = x_lo + std::size_t(r0) * k_pad;
     const float* s = start + std::size_t(r0) * ld_start;
-    // Software-pipelined: the vector work of finishing one pair of blocks is issued behind the
-    // next pair's tile products, so that it runs while the tile unit multiplies.
-    for (int nt = nt0, i = 0; nt < nt1; nt += 2, ++i) {
-      const bool pair = nt + 1 < nt1;
-      if (pair) {
+    // Each pair of blocks is finished before the next one starts: issuing the finishing vector
+    // work behind the next pair's tile products, for the two to overlap, gained nothing here.
+    for (int nt = nt0; nt < nt1; nt += 2) {
+      if (nt + 1 < nt1) {
         products<2>(w_hi, w_lo, k_tiles, nt, a_hi, a_lo, k_pad, s + 16 * nt, ld_start);
+        stage<2>(staged);
+        finish(staged, r0, m, 16 * nt, 32, out);
       } else {
         products<1>(w_hi, w_lo, k_tiles, nt, a_hi, a_lo, k_pad, s + 16 * nt, ld_start);
+        stage<1>(staged);
+        finish(staged, r0, m, 16 * nt, 16, out);
       }
-      if (i > 0) finish(staged[(i - 1) & 1], r0, m, 16 * (nt - 2), 32, out);
-      if (pair) {
-        stage<2>(staged[i & 1]);
-      } else {
-        stage<1>(staged[i & 1]);
-      }
-      if (nt + 2 >= nt1) finish(staged[i & 1], r0, m, 16 * nt, pair ? 32 : 16, out);
     }
   }
 }
