@@ -91,4 +91,11 @@ inline pybind11::array_t<float> from_matrix(const MatrixRM& m, const std::vector
   return out;
 }
 
+// The array takes over the matrix's memory instead of a copy (a rollout returns tens of MB).
+inline pybind11::array_t<float> from_matrix(MatrixRM&& m, const std::vector<pybind11::ssize_t>& shape) {
+  auto* owned = new MatrixRM(std::move(m));
+  const pybind11::capsule free(owned, [](void* p) { delete static_cast<MatrixRM*>(p); });
+  return pybind11::array_t<float>(shape, owned->data(), free);
+}
+
 }  // namespace drape

@@ -108,7 +108,7 @@ py::tuple run_rollout(const DynamicsEngine& engine, const FloatArray& features, 
     r = engine.rollout(f, feature_batch, frames, z, Gains{pose, damping, spring}, threads, v);
   }
   const std::vector<py::ssize_t> shape{r.batch, r.frames, engine.model().latent_dim};
-  return py::make_tuple(from_matrix(r.z, shape), from_matrix(r.v, shape));
+  return py::make_tuple(from_matrix(std::move(r.z), shape), from_matrix(std::move(r.v), shape));
 }
 
 }  // namespace

@@ -11,6 +11,10 @@
 #include <mutex>
 #include <thread>
 
+#ifdef __linux__
+#include <sys/mman.h>
+#endif
+
 #include "activations.hpp"
 #include "drape/dynamics/dense_kernel.hpp"
 #include "drape/error.hpp"
@@ -53,6 +57,21 @@ class SpinBarrier {
 };
 
 using Buffer = AlignedVector<float>;
+
+// Asks for the whole 2 MiB pages inside [p, p + n) to be backed by huge pages. The result arrays
+// are first touched as the rollout writes them, a row per batch row and step: with 4 KiB pages
+// the worker writing them stalled on page faults every 8 steps at batch 16 while the other
+// waited at the barrier, about 7 % of the rollout.
+void prefer_huge_pages(float* p, std::size_t n) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  constexpr std::uintptr_t kHuge = std::uintptr_t(2) << 20;
+  const std::uintptr_t begin = (reinterpret_cast<std::uintptr_t>(p) + kHuge - 1) & ~(kHuge - 1);
+  const std::uintptr_t end = reinterpret_cast<std::uintptr_t>(p + n) & ~(kHuge - 1);
+  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);  // advice only
+#else
+  (void)p, (void)n;
+#endif
+}
 
 // No NaN or infinity among n floats: an exponent test the compiler vectorizes (Eigen's
 // allFinite() compares element by element, a few percent of a batch-16 step).
@@ -151,6 +170,8 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
   result.frames = frames;
   result.z.resize(Eigen::Index(K) * frames, D);
   result.v.resize(Eigen::Index(K) * frames, D);
+  prefer_huge_pages(result.z.data(), result.z.size());
+  prefer_huge_pages(result.v.data(), result.v.size());
   for (int k = 0; k < K; ++k) {
     result.z.row(Eigen::Index(k) * frames) = z0.row(k);
     result.v.row(Eigen::Index(k) * frames) = v0.row(k);
