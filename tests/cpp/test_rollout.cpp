@@ -306,6 +306,42 @@ TEST(DenseKernel, UsesBf16WeightsExactlyAtHalfTheBytes) {
   for (int rows : {8, 16, 19}) EXPECT_LT(relative_dense_error(layer, w, rows), 2e-5) << rows;
 }
 
+TEST(DenseKernel, ChainsLayersThroughTheirActivations) {
+  // Two layers fed one into the other in the form the second reads (bf16 parts on AMX), the
+  // first with GELU and written a block at a time, the second with softplus: against double
+  // precision. 40 outputs make a last block of 16 columns, so the second layer's padding inputs
+  // must come out zero (not merely finite: padding weights are zero, but 0 x inf is not), even
+  // where a wider layer wrote infinities before; the second layer starts from given rows rather
+  // than its bias.
+  const MatrixRM w1 = random_matrix(40, 37, 0.3f), w2 = random_matrix(24, 40, 0.3f);
+  const Eigen::VectorXf b1 = random_matrix(40, 1, 0.1f);
+  const PackedDense first(w1, 0, 37, b1), second(w2, 0, 40, Eigen::VectorXf());
+  const PackedDense wider(random_matrix(64, 37, 0.3f), 0, 37,
+                          Eigen::VectorXf::Constant(64, std::numeric_limits<float>::infinity()));
+  ASSERT_EQ(first.blocks(), 2);
+  for (int rows : {3, 8, 16, 19}) {
+    const MatrixRM x = random_matrix(rows, 37, 1.0f), start = random_matrix(rows, second.padded_out(), 0.5f);
+    DenseInput in, hidden;
+    in.prepare(x.data(), 37, rows, 37);
+    hidden.hold(rows, wider.out());
+    wider.apply(in, wider.bias(), 0, Activation::kNone, hidden, 0, wider.blocks());
+    hidden.hold(rows, first.out());
+    for (int b = first.blocks() - 1; b >= 0; --b)
+      first.apply(in, first.bias(), 0, Activation::kGelu, hidden, b, b + 1);
+    std::vector<float> y(std::size_t(rows) * second.padded_out());
+    second.apply(hidden, start.data(), second.padded_out(), Activation::kSoftplus, y.data(), second.padded_out(), 0,
+                 second.blocks());
+    amx_release();
+    Eigen::MatrixXd h = (x.cast<double>() * w1.cast<double>().transpose()).rowwise() + b1.cast<double>().transpose();
+    h = h.unaryExpr([](double v) { return 0.5 * v * (1 + std::erf(v / std::sqrt(2.0))); });
+    const Eigen::MatrixXd pre = h * w2.cast<double>().transpose() + start.cast<double>().leftCols(24);
+    for (int r = 0; r < rows; ++r)
+      for (int o = 0; o < 24; ++o)
+        ASSERT_NEAR(y[std::size_t(r) * second.padded_out() + o], std::log1p(std::exp(pre(r, o))), 1e-4)
+            << rows << " " << r << " " << o;
+  }
+}
+
 TEST(DenseKernel, Bf16RoundsToNearestEven) {
   EXPECT_EQ(to_bf16(1.0f), 0x3F80);
   EXPECT_EQ(from_bf16(0x3F80), 1.0f);
