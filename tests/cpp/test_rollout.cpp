@@ -308,7 +308,7 @@ TEST(DenseKernel, UsesBf16WeightsExactlyAtHalfTheBytes) {
 
 TEST(DenseKernel, ChainsLayersThroughTheirActivations) {
   // Two layers fed one into the other in the form the second reads (bf16 parts on AMX), the
-  // first with GELU and written a block at a time, the second with softplus: against double
+  // first with GELU, the second with softplus: against double
   // precision. 40 outputs make a last block of 16 columns, so the second layer's padding inputs
   // must come out zero (not merely finite: padding weights are zero, but 0 x inf is not), even
   // where a wider layer wrote infinities before; the second layer starts from given rows rather
@@ -318,19 +318,16 @@ TEST(DenseKernel, ChainsLayersThroughTheirActivations) {
   const PackedDense first(w1, 0, 37, b1), second(w2, 0, 40, Eigen::VectorXf());
   const PackedDense wider(random_matrix(64, 37, 0.3f), 0, 37,
                           Eigen::VectorXf::Constant(64, std::numeric_limits<float>::infinity()));
-  ASSERT_EQ(first.blocks(), 2);
   for (int rows : {3, 8, 16, 19}) {
     const MatrixRM x = random_matrix(rows, 37, 1.0f), start = random_matrix(rows, second.padded_out(), 0.5f);
     DenseInput in, hidden;
     in.prepare(x.data(), 37, rows, 37);
     hidden.hold(rows, wider.out());
-    wider.apply(in, wider.bias(), 0, Activation::kNone, hidden, 0, wider.blocks());
+    wider.apply(in, wider.bias(), 0, Activation::kNone, hidden);
     hidden.hold(rows, first.out());
-    for (int b = first.blocks() - 1; b >= 0; --b)
-      first.apply(in, first.bias(), 0, Activation::kGelu, hidden, b, b + 1);
+    first.apply(in, first.bias(), 0, Activation::kGelu, hidden);
     std::vector<float> y(std::size_t(rows) * second.padded_out());
-    second.apply(hidden, start.data(), second.padded_out(), Activation::kSoftplus, y.data(), second.padded_out(), 0,
-                 second.blocks());
+    second.apply(hidden, start.data(), second.padded_out(), Activation::kSoftplus, y.data(), second.padded_out());
     amx_release();
     Eigen::MatrixXd h = (x.cast<double>() * w1.cast<double>().transpose()).rowwise() + b1.cast<double>().transpose();
     h = h.unaryExpr([](double v) { return 0.5 * v * (1 + std::erf(v / std::sqrt(2.0))); });

@@ -93,7 +93,8 @@ void finish(const Staged& st, int r0, int m, int col0, int cols, const Output& o
   for (int r = 0; r < m; ++r) {
     const std::size_t row = std::size_t(r0 + r);
     for (int j = 0; j < cols; j += 16) {
-      const __m512 v = activate(out.act, _mm512_add_ps(_mm512_load_ps(st.sum + 32 * r + j), _mm512_load_ps(st.low + 32 * r + j)));
+      const __m512 sum = _mm512_add_ps(_mm512_load_ps(st.sum + 32 * r + j), _mm512_load_ps(st.low + 32 * r + j));
+      const __m512 v = activate(out.act, sum);
       if (out.y) _mm512_storeu_ps(out.y + row * out.ldy + col0 + j, v);
       if (out.hi) {
         const __m256bh vh = _mm512_cvtneps_pbh(v);
@@ -154,7 +155,7 @@ void split(const float* x, int ldx, int rows, int in, int k_tiles, std::uint16_t
 }
 
 void apply(const std::uint16_t* w_hi, const std::uint16_t* w_lo, int k_tiles, const std::uint16_t* x_hi,
-           const std::uint16_t* x_lo, int rows, int nt0, int nt1, const float* start, int ld_start, const Output& out) {
+           const std::uint16_t* x_lo, int rows, int n_tiles, const float* start, int ld_start, const Output& out) {
   const int k_pad = 32 * k_tiles;
   Staged staged;
   for (int r0 = 0; r0 < rows; r0 += 16) {
@@ -165,8 +166,8 @@ void apply(const std::uint16_t* w_hi, const std::uint16_t* w_lo, int k_tiles, co
     const float* s = start + std::size_t(r0) * ld_start;
     // Each pair of blocks is finished before the next one starts: issuing the finishing vector
     // work behind the next pair's tile products, for the two to overlap, gained nothing here.
-    for (int nt = nt0; nt < nt1; nt += 2) {
-      if (nt + 1 < nt1) {
+    for (int nt = 0; nt < n_tiles; nt += 2) {
+      if (nt + 1 < n_tiles) {
         products<2>(w_hi, w_lo, k_tiles, nt, a_hi, a_lo, k_pad, s + 16 * nt, ld_start);
         stage<2>(staged);
         finish(staged, r0, m, 16 * nt, 32, out);
@@ -185,7 +186,7 @@ void release() { _tile_release(); }
 
 bool available() { return false; }
 void split(const float*, int, int, int, int, std::uint16_t*, std::uint16_t*) {}
-void apply(const std::uint16_t*, const std::uint16_t*, int, const std::uint16_t*, const std::uint16_t*, int, int, int,
+void apply(const std::uint16_t*, const std::uint16_t*, int, const std::uint16_t*, const std::uint16_t*, int, int,
            const float*, int, const Output&) {}
 void release() {}
 

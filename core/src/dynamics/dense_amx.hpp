@@ -27,12 +27,12 @@ struct Output {
   int k_pad = 0;
 };
 
-// Columns [16 nt0, 16 nt1) of act(start + x W^T) into out, for start rows of stride ld_start (0:
-// one row for all), x split as above and W^T in PackedDense's layout (tiles of 16 input pairs x
-// 16 columns); w_lo may be null. Configures the tiles unless they are configured for these rows
+// act(start + x W^T), 16 n_tiles columns, into out, for start rows of stride ld_start (0: one row
+// for all), x split as above and W^T in PackedDense's layout (tiles of 16 input pairs x 16
+// columns); w_lo may be null. Configures the tiles unless they are configured for these rows
 // (the configuration stays for the next call: loading it costs as much as a few tile products).
 void apply(const std::uint16_t* w_hi, const std::uint16_t* w_lo, int k_tiles, const std::uint16_t* x_hi,
-           const std::uint16_t* x_lo, int rows, int nt0, int nt1, const float* start, int ld_start, const Output& out);
+           const std::uint16_t* x_lo, int rows, int n_tiles, const float* start, int ld_start, const Output& out);
 
 // Gives the tile registers back to the OS's init state; a thread calls it when done with apply.
 void release();

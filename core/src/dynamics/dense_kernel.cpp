@@ -207,47 +207,45 @@ void PackedDense::apply(const float* x, int ldx, int rows, float* y, int ldy) co
 void PackedDense::apply(const float* x, int ldx, int rows, const float* start, int ld_start, float* y, int ldy) const {
   thread_local DenseInput input;
   input.prepare(x, ldx, rows, in_);
-  apply(input, start, ld_start, Activation::kNone, y, ldy, 0, blocks());
+  apply(input, start, ld_start, Activation::kNone, y, ldy);
   if (input.split_) amx::release();
 }
 
-void PackedDense::apply(const DenseInput& x, const float* start, int ld_start, Activation act, DenseInput& next,
-                        int b0, int b1) const {
-  assert(next.rows_ == x.rows_ && next.in_ == out_ && next.split_ == x.split_);
+void PackedDense::apply(const DenseInput& x, const float* start, int ld_start, Activation act, DenseInput& next) const {
+  assert(x.in_ == in_ && next.rows_ == x.rows_ && next.in_ == out_ && next.split_ == x.split_);
   if (!x.split_) {
-    apply(x, start, ld_start, act, next.held_.data(), next.ldx_, b0, b1);
+    apply(x, start, ld_start, act, next.held_.data(), next.ldx_);
     return;
   }
   amx::Output out;
   out.act = act;
   out.hi = next.hi_.data(), out.lo = next.lo_.data(), out.k_pad = 32 * ((out_ + 31) / 32);
-  amx::apply(hi_.data(), lo_.empty() ? nullptr : lo_.data(), k_tiles_, x.hi_.data(), x.lo_.data(), x.rows_, 2 * b0,
-             std::min(2 * b1, padded_ / 16), start, ld_start, out);
+  amx::apply(hi_.data(), lo_.empty() ? nullptr : lo_.data(), k_tiles_, x.hi_.data(), x.lo_.data(), x.rows_,
+             padded_ / 16, start, ld_start, out);
 }
 
-void PackedDense::apply(const DenseInput& x, const float* start, int ld_start, Activation act, float* y, int ldy,
-                        int b0, int b1) const {
-  assert(x.in_ == in_ && 0 <= b0 && b0 <= b1 && b1 <= blocks());
-  const int n_tiles = padded_ / 16, nt0 = 2 * b0, nt1 = std::min(2 * b1, n_tiles);
+void PackedDense::apply(const DenseInput& x, const float* start, int ld_start, Activation act, float* y,
+                        int ldy) const {
+  assert(x.in_ == in_);
   const std::uint16_t* lo = lo_.empty() ? nullptr : lo_.data();
   if (x.split_) {
     amx::Output out;
     out.act = act;
     out.y = y, out.ldy = ldy;
-    amx::apply(hi_.data(), lo, k_tiles_, x.hi_.data(), x.lo_.data(), x.rows_, nt0, nt1, start, ld_start, out);
+    amx::apply(hi_.data(), lo, k_tiles_, x.hi_.data(), x.lo_.data(), x.rows_, padded_ / 16, start, ld_start, out);
     return;
   }
   const std::size_t panel_size = std::size_t(16) * k_tiles_ * kPairWidth;
   const auto& by_rows = kPanels[lo != nullptr];
   // Panels outside, rows inside: a panel's weights serve every row while they are in cache.
-  for (int p = nt0; p < nt1; ++p)
+  for (int p = 0; p < padded_ / 16; ++p)
     for (int r0 = 0; r0 < x.rows_; r0 += 4)
-      by_rows[std::min(4, x.rows_ - r0) - 1](x.x_ + std::size_t(r0) * x.ldx_, x.ldx_, in_, hi_.data() + p * panel_size,
-                                             lo ? lo + p * panel_size : nullptr,
+      by_rows[std::min(4, x.rows_ - r0) - 1](x.x_ + std::size_t(r0) * x.ldx_, x.ldx_, in_,
+                                             hi_.data() + p * panel_size, lo ? lo + p * panel_size : nullptr,
                                              start + std::size_t(r0) * ld_start + 16 * p, ld_start,
                                              y + std::size_t(r0) * ldy + 16 * p, ldy);
   if (act != Activation::kNone)
-    for (int r = 0; r < x.rows_; ++r) activate(act, y + std::size_t(r) * ldy + 16 * nt0, 16 * (nt1 - nt0));
+    for (int r = 0; r < x.rows_; ++r) activate(act, y + std::size_t(r) * ldy, padded_);
 }
 
 }  // namespace drape

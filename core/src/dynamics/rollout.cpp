@@ -15,7 +15,6 @@
 #include <sys/mman.h>
 #endif
 
-#include "activations.hpp"
 #include "drape/dynamics/dense_kernel.hpp"
 #include "drape/error.hpp"
 
@@ -179,7 +178,8 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
 
   const int workers = std::clamp(threads, 1, 4);
   int ld = 0;  // row stride of the forces
-  for (const PackedNet& net : nets) ld = std::max(ld, (net.hidden.empty() ? net.state_in : net.hidden.back()).padded_out());
+  for (const PackedNet& net : nets)
+    ld = std::max(ld, (net.hidden.empty() ? net.state_in : net.hidden.back()).padded_out());
   // [step parity][net]: K x ld. A worker writes its networks' forces for the next step while the
   // others may still read this step's.
   std::array<std::array<Buffer, 4>, 2> forces;
@@ -261,10 +261,10 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
           const float* start = l == 0 ? pose : layer.bias();
           const int ld_start = l == 0 ? ld_pose : 0;
           if (l < net.hidden.size()) {
-            layer.apply(*input, start, ld_start, Activation::kGelu, hidden[n][l], 0, layer.blocks());
+            layer.apply(*input, start, ld_start, Activation::kGelu, hidden[n][l]);
             input = &hidden[n][l];
           } else {
-            layer.apply(*input, start, ld_start, last, out[n].data(), ld, 0, layer.blocks());
+            layer.apply(*input, start, ld_start, last, out[n].data(), ld);
           }
         }
       }

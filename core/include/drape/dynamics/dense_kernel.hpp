@@ -35,16 +35,15 @@ class PackedDense;
 // Applied by the kernel to each output as it is written.
 enum class Activation { kNone, kGelu, kSoftplus };
 
-// A layer's input rows as the kernel reads them, for any number of calls on blocks of the
-// layer's columns. With AMX (kUniformRows rows or more) they are held as bf16 high and low
-// parts, otherwise as fp32. prepare() takes rows from elsewhere (fp32 rows are then read in
-// place, so they must outlive the calls); hold() makes room for a layer to write its outputs
-// into, already in the form the next layer reads.
+// A layer's input rows in the form the kernel reads them, for any number of layers that read
+// the same rows (the state feeds every network's first layer). With AMX (kUniformRows rows or
+// more) they are held as bf16 high and low parts, otherwise as fp32. prepare() takes rows from
+// elsewhere (fp32 rows are then read in place, so they must outlive the calls); hold() makes
+// room for a layer to write its outputs into, already in the form the next layer reads.
 class DenseInput {
  public:
   void prepare(const float* x, int ldx, int rows, int in);
   void hold(int rows, int in);
-  int rows() const { return rows_; }
 
  private:
   friend class PackedDense;
@@ -83,15 +82,11 @@ class PackedDense {
   // the tile loads that read them back.
   void apply(const float* x, int ldx, int rows, const float* start, int ld_start, float* y, int ldy) const;
 
-  // Blocks of 32 output columns (the last may have 16): the units in which threads share a layer.
-  int blocks() const { return (padded_ / 16 + 1) / 2; }
-  // Blocks [b0, b1) of act(start + x W^T), for x with this layer's input count: into fp32 rows y
-  // (row stride ldy), or into `next`, held for the next layer (its rows, this layer's out()).
-  // Leaves the AMX tiles configured for the next call (amx_release() hands them back).
-  void apply(const DenseInput& x, const float* start, int ld_start, Activation act, float* y, int ldy, int b0,
-             int b1) const;
-  void apply(const DenseInput& x, const float* start, int ld_start, Activation act, DenseInput& next, int b0,
-             int b1) const;
+  // act(start + x W^T), for x with this layer's input count: into fp32 rows y (row stride ldy),
+  // or into `next`, held for the next layer (x's rows, this layer's out()). Leaves the AMX tiles
+  // configured for the next call (amx_release() hands them back).
+  void apply(const DenseInput& x, const float* start, int ld_start, Activation act, float* y, int ldy) const;
+  void apply(const DenseInput& x, const float* start, int ld_start, Activation act, DenseInput& next) const;
 
  private:
   int in_ = 0, out_ = 0, padded_ = 0;
