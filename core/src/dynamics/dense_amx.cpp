@@ -27,6 +27,14 @@ struct TileConfig {
   std::uint8_t rows[16] = {};
 };
 
+// 16 values as bf16 high and low parts, v ~ hi + lo to about 16 significant bits.
+inline void store_split(__m512 v, std::uint16_t* hi, std::uint16_t* lo) {
+  const __m256bh vh = _mm512_cvtneps_pbh(v);
+  const __m512 back = _mm512_castsi512_ps(_mm512_slli_epi32(_mm512_cvtepu16_epi32((__m256i)vh), 16));
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(hi), (__m256i)vh);
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(lo), (__m256i)_mm512_cvtneps_pbh(_mm512_sub_ps(v, back)));
+}
+
 // Products for two 16-column blocks of y at a time, in the 2 x 2 pattern that keeps four
 // independent tile products in flight (products into one accumulator run one after another):
 // tmm0, tmm1 = start + x_hi W^T and tmm2, tmm3 = x_lo W^T (+ x_hi W_lo^T) for the two blocks;
@@ -96,13 +104,7 @@ void finish(const Staged& st, int r0, int m, int col0, int cols, const Output& o
       const __m512 sum = _mm512_add_ps(_mm512_load_ps(st.sum + 32 * r + j), _mm512_load_ps(st.low + 32 * r + j));
       const __m512 v = activate(out.act, sum);
       if (out.y) _mm512_storeu_ps(out.y + row * out.ldy + col0 + j, v);
-      if (out.hi) {
-        const __m256bh vh = _mm512_cvtneps_pbh(v);
-        const __m512 back = _mm512_castsi512_ps(_mm512_slli_epi32(_mm512_cvtepu16_epi32((__m256i)vh), 16));
-        _mm256_storeu_si256(reinterpret_cast<__m256i*>(out.hi + row * out.k_pad + col0 + j), (__m256i)vh);
-        _mm256_storeu_si256(reinterpret_cast<__m256i*>(out.lo + row * out.k_pad + col0 + j),
-                            (__m256i)_mm512_cvtneps_pbh(_mm512_sub_ps(v, back)));
-      }
+      if (out.hi) store_split(v, out.hi + row * out.k_pad + col0 + j, out.lo + row * out.k_pad + col0 + j);
     }
     if (out.hi && cols == 16 && col0 + 32 <= out.k_pad) {
       _mm256_storeu_si256(reinterpret_cast<__m256i*>(out.hi + row * out.k_pad + col0 + 16), _mm256_setzero_si256());
@@ -137,14 +139,7 @@ void split(const float* x, int ldx, int rows, int in, int k_tiles, std::uint16_t
     int k = 0;
     if (r < rows) {
       const float* row = x + std::size_t(r) * ldx;
-      for (; k + 16 <= in; k += 16) {
-        const __m512 v = _mm512_loadu_ps(row + k);
-        const __m256bh vh = _mm512_cvtneps_pbh(v);
-        const __m512 back = _mm512_castsi512_ps(_mm512_slli_epi32(_mm512_cvtepu16_epi32((__m256i)vh), 16));
-        const __m256bh vl = _mm512_cvtneps_pbh(_mm512_sub_ps(v, back));
-        _mm256_storeu_si256(reinterpret_cast<__m256i*>(h + k), (__m256i)vh);
-        _mm256_storeu_si256(reinterpret_cast<__m256i*>(l + k), (__m256i)vl);
-      }
+      for (; k + 16 <= in; k += 16) store_split(_mm512_loadu_ps(row + k), h + k, l + k);
       for (; k < in; ++k) {
         h[k] = to_bf16(row[k]);
         l[k] = to_bf16(row[k] - from_bf16(h[k]));
