@@ -3,6 +3,8 @@
 // `python3 -m drape bench dynamics`. Arguments: batch rows, threads.
 #include <benchmark/benchmark.h>
 
+#include <cmath>
+
 #include "drape/dynamics/dense_kernel.hpp"
 #include "drape/dynamics/rollout.hpp"
 

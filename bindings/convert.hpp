@@ -2,6 +2,7 @@
 // numpy <-> core conversions shared by the binding files. Inputs are copied (with the GIL held)
 // so compute can release it; outputs are fresh C-contiguous arrays.
 #include <Eigen/Core>
+#include <memory>
 #include <vector>
 
 #include "bindings.hpp"
@@ -93,9 +94,11 @@ inline pybind11::array_t<float> from_matrix(const MatrixRM& m, const std::vector
 
 // The array takes over the matrix's memory instead of a copy (a rollout returns tens of MB).
 inline pybind11::array_t<float> from_matrix(MatrixRM&& m, const std::vector<pybind11::ssize_t>& shape) {
-  auto* owned = new MatrixRM(std::move(m));
-  const pybind11::capsule free(owned, [](void* p) { delete static_cast<MatrixRM*>(p); });
-  return pybind11::array_t<float>(shape, owned->data(), free);
+  auto owned = std::make_unique<MatrixRM>(std::move(m));
+  const float* data = owned->data();
+  const pybind11::capsule owner(owned.get(), [](void* p) { delete static_cast<MatrixRM*>(p); });
+  owned.release();  // the capsule deletes it now
+  return pybind11::array_t<float>(shape, data, owner);
 }
 
 }  // namespace drape

@@ -311,8 +311,8 @@ TEST(DenseKernel, ChainsLayersThroughTheirActivations) {
   // first with GELU, the second with softplus: against double
   // precision. 40 outputs make a last block of 16 columns, so the second layer's padding inputs
   // must come out zero (not merely finite: padding weights are zero, but 0 x inf is not), even
-  // where a wider layer wrote infinities before; the second layer starts from given rows rather
-  // than its bias.
+  // where a wider layer wrote infinities before (on AMX, from 8 rows; fp32 rows are zeroed when
+  // held); the second layer starts from given rows rather than its bias.
   const MatrixRM w1 = random_matrix(40, 37, 0.3f), w2 = random_matrix(24, 40, 0.3f);
   const Eigen::VectorXf b1 = random_matrix(40, 1, 0.1f);
   const PackedDense first(w1, 0, 37, b1), second(w2, 0, 40, Eigen::VectorXf());

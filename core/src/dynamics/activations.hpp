@@ -1,6 +1,7 @@
 #pragma once
-// The force networks' activations, in place over whole blocks of 16 floats (the rollout's rows
-// are padded to the dense kernel's 16-column panels). Both need a quotient; with AVX-512 it is
+// The force networks' activations: per AVX-512 vector (the AMX epilogue applies them as the
+// tiles leave their sums) and in place over whole blocks of 16 floats (the rollout's rows are
+// padded to the dense kernel's 16-column panels). Both need a quotient; with AVX-512 it is
 // taken as a product with a refined reciprocal (rcp14, then one Newton step: within 2 ulp of
 // the division) rather than a division, whose throughput held a batch-16 step back.
 #include <Eigen/Core>

@@ -166,25 +166,25 @@ PackedDense::PackedDense(const MatrixRM& weight, Eigen::Index col0, Eigen::Index
 }
 
 void DenseInput::size(int rows, int in) {
-  rows_ = rows, in_ = in;
+  rows_ = rows, in_ = in, k_pad_ = (in + 31) / 32 * 32;
   split_ = rows >= PackedDense::kUniformRows && amx::available();
   if (!split_) return;
-  hi_.resize(std::size_t((rows + 15) / 16 * 16) * 32 * ((in + 31) / 32));
+  hi_.resize(std::size_t((rows + 15) / 16 * 16) * k_pad_);
   lo_.resize(hi_.size());
 }
 
 void DenseInput::prepare(const float* x, int ldx, int rows, int in) {
   size(rows, in);
-  x_ = x, ldx_ = ldx;
-  if (split_) amx::split(x, ldx, rows, in, (in + 31) / 32, hi_.data(), lo_.data());
+  holds_ = false, x_ = x, ldx_ = ldx;
+  if (split_) amx::split(x, ldx, rows, in, k_pad_ / 32, hi_.data(), lo_.data());
 }
 
 void DenseInput::hold(int rows, int in) {
   size(rows, in);
+  holds_ = true, x_ = nullptr;
   if (split_) return;
   ldx_ = (in + 15) / 16 * 16;
   held_.assign(std::size_t(rows) * ldx_, 0.0f);
-  x_ = held_.data();
 }
 
 void amx_release() {
@@ -201,25 +201,21 @@ void activate(Activation act, float* row, int n) {
 }  // namespace
 
 void PackedDense::apply(const float* x, int ldx, int rows, float* y, int ldy) const {
-  apply(x, ldx, rows, bias_.data(), 0, y, ldy);
-}
-
-void PackedDense::apply(const float* x, int ldx, int rows, const float* start, int ld_start, float* y, int ldy) const {
   thread_local DenseInput input;
   input.prepare(x, ldx, rows, in_);
-  apply(input, start, ld_start, Activation::kNone, y, ldy);
+  apply(input, bias_.data(), 0, Activation::kNone, y, ldy);
   if (input.split_) amx::release();
 }
 
 void PackedDense::apply(const DenseInput& x, const float* start, int ld_start, Activation act, DenseInput& next) const {
-  assert(x.in_ == in_ && next.rows_ == x.rows_ && next.in_ == out_ && next.split_ == x.split_);
+  assert(x.in_ == in_ && next.rows_ == x.rows_ && next.in_ == out_ && next.split_ == x.split_ && &x != &next);
   if (!x.split_) {
     apply(x, start, ld_start, act, next.held_.data(), next.ldx_);
     return;
   }
   amx::Output out;
   out.act = act;
-  out.hi = next.hi_.data(), out.lo = next.lo_.data(), out.k_pad = 32 * ((out_ + 31) / 32);
+  out.hi = next.hi_.data(), out.lo = next.lo_.data(), out.k_pad = next.k_pad_;
   amx::apply(hi_.data(), lo_.empty() ? nullptr : lo_.data(), k_tiles_, x.hi_.data(), x.lo_.data(), x.rows_,
              padded_ / 16, start, ld_start, out);
 }
@@ -240,7 +236,7 @@ void PackedDense::apply(const DenseInput& x, const float* start, int ld_start, A
   // Panels outside, rows inside: a panel's weights serve every row while they are in cache.
   for (int p = 0; p < padded_ / 16; ++p)
     for (int r0 = 0; r0 < x.rows_; r0 += 4)
-      by_rows[std::min(4, x.rows_ - r0) - 1](x.x_ + std::size_t(r0) * x.ldx_, x.ldx_, in_,
+      by_rows[std::min(4, x.rows_ - r0) - 1](x.rows_data() + std::size_t(r0) * x.ldx_, x.ldx_, in_,
                                              hi_.data() + p * panel_size, lo ? lo + p * panel_size : nullptr,
                                              start + std::size_t(r0) * ld_start + 16 * p, ld_start,
                                              y + std::size_t(r0) * ldy + 16 * p, ldy);

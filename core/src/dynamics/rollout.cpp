@@ -57,10 +57,10 @@ class SpinBarrier {
 
 using Buffer = AlignedVector<float>;
 
-// Asks for the whole 2 MiB pages inside [p, p + n) to be backed by huge pages. The result arrays
-// are first touched as the rollout writes them, a row per batch row and step: with 4 KiB pages
-// the worker writing them stalled on page faults every 8 steps at batch 16 while the other
-// waited at the barrier, about 7 % of the rollout.
+// Asks for the whole 2 MiB pages inside [p, p + n) to be backed by huge pages. The result arrays,
+// fresh from mmap at the usual sizes, are first touched as the rollout writes them, a row per
+// batch row and step: with 4 KiB pages the worker writing them stalled on page faults every 8
+// steps at batch 16 while the other waited at the barrier, about 7 % of the rollout.
 void prefer_huge_pages(float* p, std::size_t n) {
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
   constexpr std::uintptr_t kHuge = std::uintptr_t(2) << 20;

@@ -48,10 +48,13 @@ class DenseInput {
  private:
   friend class PackedDense;
   void size(int rows, int in);
+  // The fp32 rows: held ones, or those given to prepare() (a copy of a DenseInput reads its own).
+  const float* rows_data() const { return holds_ ? held_.data() : x_; }
   const float* x_ = nullptr;
   int ldx_ = 0, rows_ = 0, in_ = 0;
-  bool split_ = false;
-  AlignedVector<std::uint16_t> hi_, lo_;  // split: [rows padded to 16][inputs padded to 32]
+  int k_pad_ = 0;  // inputs padded to whole AMX tiles of 32
+  bool split_ = false, holds_ = false;
+  AlignedVector<std::uint16_t> hi_, lo_;  // split: [rows padded to 16][k_pad_]
   AlignedVector<float> held_;             // not split, from hold(): [rows][inputs padded to 16]
 };
 
@@ -76,15 +79,13 @@ class PackedDense {
 
   // y (rows x padded_out, row stride ldy) = bias + x (rows x in, row stride ldx) * W^T.
   void apply(const float* x, int ldx, int rows, float* y, int ldy) const;
-  // The same from `start` (rows x padded_out, row stride ld_start; 0 starts every row from the
-  // same one) instead of the bias. The kernels read the start values as they begin each block
-  // of y: copying them into y first cost a fifth of an AMX layer, its vector stores stalling
-  // the tile loads that read them back.
-  void apply(const float* x, int ldx, int rows, const float* start, int ld_start, float* y, int ldy) const;
 
-  // act(start + x W^T), for x with this layer's input count: into fp32 rows y (row stride ldy),
-  // or into `next`, held for the next layer (x's rows, this layer's out()). Leaves the AMX tiles
-  // configured for the next call (amx_release() hands them back).
+  // act(start + x W^T), for x with this layer's input count and start rows (rows x padded_out,
+  // row stride ld_start; 0 starts every row from the same one, such as bias()): into fp32 rows y
+  // (row stride ldy), or into `next`, held for the next layer (x's rows, this layer's out()).
+  // The kernels read the start values where they lie: copying them into the output first cost
+  // a fifth of an AMX layer, its vector stores stalling the tile loads that read them back.
+  // Leaves the AMX tiles configured for the next call (amx_release() hands them back).
   void apply(const DenseInput& x, const float* start, int ld_start, Activation act, float* y, int ldy) const;
   void apply(const DenseInput& x, const float* start, int ld_start, Activation act, DenseInput& next) const;
 
