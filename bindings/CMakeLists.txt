@@ -6,6 +6,8 @@ pybind11_add_module(_core
   dynamics.cpp
   io.cpp
   render.cpp
+  avatar.cpp
+  gaussian_avatar.cpp
 )
 target_link_libraries(_core PRIVATE drape_core)
 # The module lands inside the Python package so `import drape` finds it from the source tree;

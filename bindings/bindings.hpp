@@ -10,5 +10,7 @@ void bind_io(pybind11::module_& m);
 void bind_rig(pybind11::module_& m);
 void bind_math(pybind11::module_& m);
 void bind_render(pybind11::module_& m);
+void bind_avatar(pybind11::module_& m);
+void bind_gaussian_avatar(pybind11::module_& m);
 
 }  // namespace drape

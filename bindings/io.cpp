@@ -57,7 +57,9 @@ void bind_io(py::module_& m) {
           [](Avatar& a, std::optional<DynamicsEngine> e) {
             a.dynamics = e ? std::optional<DynamicsModel>(e->model()) : std::nullopt;
           },
-          "A copy of the dynamics model, packed for rollouts (None when absent): change it, then assign it back.");
+          "A copy of the dynamics model, packed for rollouts (None when absent): change it, then assign it back.")
+      .def_readwrite("gaussian_avatar", &Avatar::gaussian_avatar,
+                     "The Gaussian avatar: canonical Gaussians, encoder and decoder (None when absent).");
   m.def("read_avatar", &read_avatar, py::arg("path"), py::call_guard<py::gil_scoped_release>());
   m.def("write_avatar", &write_avatar, py::arg("path"), py::arg("avatar"), py::call_guard<py::gil_scoped_release>());
 }

@@ -16,4 +16,6 @@ PYBIND11_MODULE(_core, m) {
   drape::bind_dynamics(m);
   drape::bind_io(m);
   drape::bind_render(m);
+  drape::bind_avatar(m);
+  drape::bind_gaussian_avatar(m);
 }

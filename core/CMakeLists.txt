@@ -11,6 +11,13 @@ add_library(drape_core STATIC
   src/dynamics/dense_kernel.cpp
   src/dynamics/dense_amx.cpp
   src/dynamics/rollout.cpp
+  src/avatar/uv_anchors.cpp
+  src/avatar/skinning.cpp
+  src/avatar/pose_input.cpp
+  src/avatar/model.cpp
+  src/avatar/nn.cpp
+  src/avatar/decoder.cpp
+  src/avatar/gaussian_avatar.cpp
   src/io/avatar_file.cpp
   src/io/glb.cpp
   src/io/rig_format.cpp

@@ -129,6 +129,22 @@ class AvatarModel:
         self.rig = core_avatar.rig
         core_dynamics = core_avatar.dynamics  # each read validates and packs a copy: read once
         self.dynamics = Dynamics(core_dynamics, self.trained) if core_dynamics is not None else None
+        self.gaussian_model = core_avatar.gaussian_avatar
+        self._gaussians = None
+
+    @property
+    def gaussians(self) -> _core.GaussianAvatar | None:
+        """The Gaussian avatar anchored on the rig's template mesh (built on first use), or None
+        for files without a decoder."""
+        if self._gaussians is None and self.gaussian_model is not None:
+            self._gaussians = _core.GaussianAvatar(self.gaussian_model, self.rig)
+        return self._gaussians
+
+    def require_gaussians(self) -> _core.GaussianAvatar:
+        if self.gaussians is None:
+            raise _core.DrapeError(f"{self.path}: the file holds no Gaussian avatar (no decoder); it can be baked, "
+                                   "not rendered")
+        return self.gaussians
 
     @property
     def trained(self) -> bool:
@@ -155,6 +171,7 @@ class AvatarModel:
         else:
             meshes = ", ".join(f"{m.name} ({len(m.positions)} vertices)" for m in self.rig.meshes) or "no mesh"
             lines.append(f"rig              {len(self.rig.joint_names)} joints; {meshes}")
+        lines += self._describe_gaussians()
         d = self.dynamics
         if d is None:
             lines.append("dynamics         none")
@@ -172,6 +189,23 @@ class AvatarModel:
                       f"joint groups     {skeleton}",
                       *(f"  {name:<14} {' -> '.join(map(str, s))}" for name, s in sizes.items())]
         return "\n".join(lines)
+
+
+    def _describe_gaussians(self) -> list:
+        import json
+
+        g = self.gaussian_model
+        if g is None:
+            return ["gaussians        none (no decoder: the file bakes latents but cannot be rendered)"]
+        c = json.loads(g.config_json)
+        status = "trained" if g.trained else "UNTRAINED (initial weights: the avatar is the bare template)"
+        ups = " -> ".join(map(str, c["upsample_channels"]))
+        return [f"gaussians        {g.gaussians} on a {c['uv_size']}x{c['uv_size']} UV map of mesh "
+                f"{g.template_mesh}, SH degree {c['sh_degree']}; {status}",
+                f"encoder          {6 * c['joints']} -> {c['encoder_hidden']} -> {c['encoder_hidden']} -> {c['driving_dim']}",
+                f"decoder          N_in={c['tokens']} (x{c['token_features']}), d={c['width']}, "
+                f"N_latent={c['latent_tokens']}, L={c['blocks']}, {c['heads']} heads, MLP x{c['mlp_ratio']}, "
+                f"output {c['output_size']}x{c['output_size']}, upsampling {ups}"]
 
 
 def load(path: os.PathLike | str) -> AvatarModel:

@@ -10,6 +10,8 @@ add_executable(drape_tests
   test_rig.cpp
   test_splat.cpp
   test_image.cpp
+  test_avatar_anchors.cpp
+  test_avatar_nn.cpp
 )
 target_link_libraries(drape_tests PRIVATE drape_core GTest::gtest_main)
 # Internal headers of the core, for tests of its inner stages.

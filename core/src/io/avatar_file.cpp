@@ -2,6 +2,8 @@
 
 #include <tiny_gltf.h>
 
+#include <cmath>
+
 
 #include "drape/error.hpp"
 #include "drape/io/file.hpp"
@@ -151,6 +153,55 @@ LatentSpace read_latents(const tinygltf::Model& model, const json& ext, const st
   return s;
 }
 
+GaussianAvatarModel read_gaussian_avatar(const tinygltf::Model& model, const json& ext, const std::string& source) {
+  const json& g = ext["avatar"];
+  const json& tensors = member(ext, "tensors", "DRAPE_avatar", source);
+  GaussianAvatarModel m;
+  try {
+    m.config = decoder_config_from_json(member(g, "decoder", "avatar", source).dump());
+  } catch (const Error& e) {
+    throw Error(source + ": avatar." + e.what());
+  }
+  m.template_mesh = int(integer(g, "template_mesh", "avatar", source, 0, 1 << 20));
+  const json& trained = member(g, "trained", "avatar", source);
+  if (!trained.is_boolean()) throw Error(source + ": avatar.trained must be true or false");
+  m.trained = trained.get<bool>();
+  const glb::Tensor texels = glb::read_tensor(model, tensors, "avatar.texels", source);
+  if (texels.shape.size() != 1) throw Error(source + ": tensor 'avatar.texels' must be 1-D");
+  for (float t : texels.values) {
+    if (t != std::floor(t) || t < 0 || t >= float(1 << 24))
+      throw Error(source + ": tensor 'avatar.texels' must hold texel indices");
+    m.texels.push_back(int(t));
+  }
+  // Every tensor under "avatar." but the texel list belongs to the model; validate() names any
+  // that is missing, misshapen or unexpected.
+  for (const auto& [name, entry] : tensors.items()) {
+    if (name.rfind("avatar.", 0) != 0 || name == "avatar.texels") continue;
+    glb::Tensor t = glb::read_tensor(model, tensors, name, source);
+    m.tensors[name.substr(7)] = NamedTensor{std::move(t.shape), std::move(t.values)};
+  }
+  try {
+    m.validate();
+  } catch (const Error& e) {
+    throw Error(source + ": " + e.what());
+  }
+  return m;
+}
+
+void check_gaussian_avatar(const Avatar& a, const std::string& source) {
+  const GaussianAvatarModel& m = *a.gaussian_avatar;
+  if (!a.rig) throw Error(source + ": the Gaussian avatar needs the rig its template mesh belongs to");
+  if (m.template_mesh >= int(a.rig->meshes.size()))
+    throw Error(source + ": avatar.template_mesh " + std::to_string(m.template_mesh) + " is not one of the rig's " +
+                std::to_string(a.rig->meshes.size()) + " meshes");
+  if (m.config.joints != a.rig->joint_count())
+    throw Error(source + ": the decoder reads " + std::to_string(m.config.joints) + " joints, the rig has " +
+                std::to_string(a.rig->joint_count()));
+  if (a.dynamics && a.dynamics->latent_dim != m.config.latent_dim)
+    throw Error(source + ": the decoder reads a latent of " + std::to_string(m.config.latent_dim) +
+                " dimensions, the dynamics model rolls out " + std::to_string(a.dynamics->latent_dim));
+}
+
 }  // namespace
 
 Avatar parse_avatar(const std::vector<unsigned char>& bytes, const std::string& source) {
@@ -173,6 +224,10 @@ Avatar parse_avatar(const std::vector<unsigned char>& bytes, const std::string& 
   if (glb::has_rig(model)) a.rig = glb::read_rig(model, source);
   if (ext.contains("latents")) a.latents = read_latents(model, ext, source);
   if (ext.contains("dynamics")) a.dynamics = read_dynamics(model, ext, source);
+  if (ext.contains("avatar")) {
+    a.gaussian_avatar = read_gaussian_avatar(model, ext, source);
+    check_gaussian_avatar(a, source);
+  }
   if (a.latents && a.dynamics && a.latents->latent_dim() != a.dynamics->latent_dim)
     throw Error(source + ": the latent space has " + std::to_string(a.latents->latent_dim()) +
                 " dimensions, the dynamics model " + std::to_string(a.dynamics->latent_dim));
@@ -231,6 +286,16 @@ std::vector<unsigned char> serialize_avatar(const Avatar& a) {
     w.add_tensor("latents.feature_mean", {long(l.feature_mean.size())}, l.feature_mean.data());
     w.add_tensor("latents.mean", {long(l.latent_mean.size())}, l.latent_mean.data());
     w.add_tensor("latents.std", {long(l.latent_std.size())}, l.latent_std.data());
+  }
+  if (a.gaussian_avatar) {
+    const GaussianAvatarModel& g = *a.gaussian_avatar;
+    g.validate();
+    check_gaussian_avatar(a, "the avatar");
+    ext["avatar"] = {{"decoder", json::parse(decoder_config_to_json(g.config))}, {"template_mesh", g.template_mesh},
+                     {"trained", g.trained}};
+    const std::vector<float> texels(g.texels.begin(), g.texels.end());
+    w.add_tensor("avatar.texels", {long(texels.size())}, texels.data());
+    for (const auto& [name, t] : g.tensors) w.add_tensor("avatar." + name, t.shape, t.values.data());
   }
   if (a.rig) glb::add_rig(w, *a.rig);
   return w.finish(std::move(ext), std::string("Drape ") + DRAPE_VERSION);

@@ -189,9 +189,11 @@ class LatentDynamics(LatentRollout):
 
 
 def export(model: LatentDynamics, path: os.PathLike | str, *, trained: bool, trained_on: str = "", command: str = "",
-           note: str = "", rig: _core.Rig | None = None, latents: _core.LatentSpace | None = None) -> None:
+           note: str = "", rig: _core.Rig | None = None, latents: _core.LatentSpace | None = None,
+           gaussian_avatar: _core.GaussianAvatarModel | None = None) -> None:
     """Writes the model to an avatar file (atomically) with its provenance and, when given, the
-    avatar's rig and template mesh and the latent space its latents were extracted in."""
+    avatar's rig and template mesh, the latent space its latents were extracted in, and the
+    Gaussian avatar (models/gaussian_avatar.py's core_model)."""
     p = _core.Provenance()
     p.trained, p.trained_on, p.command, p.note = trained, trained_on, command, note
     p.created = datetime.datetime.now(datetime.timezone.utc).replace(microsecond=0).isoformat()
@@ -201,6 +203,7 @@ def export(model: LatentDynamics, path: os.PathLike | str, *, trained: bool, tra
     avatar.rig = rig
     avatar.latents = latents
     avatar.dynamics = model.to_core()
+    avatar.gaussian_avatar = gaussian_avatar
     _core.write_avatar(os.fspath(path), avatar)
 
 

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "drape/avatar/model.hpp"
 #include "drape/dynamics/latent_space.hpp"
 #include "drape/dynamics/model.hpp"
 #include "drape/motion/rig.hpp"
@@ -27,6 +28,9 @@ struct Avatar {
   std::optional<Rig> rig;  // as glTF nodes, skin and meshes, so any glTF tool opens it
   std::optional<LatentSpace> latents;  // how the latents were extracted (trained models)
   std::optional<DynamicsModel> dynamics;
+  // The UV-anchored Gaussians, encoder and decoder; files made before it existed have none and
+  // still load for baking. Needs the rig: its template mesh anchors the Gaussians.
+  std::optional<GaussianAvatarModel> gaussian_avatar;
 };
 
 // Both throw drape::Error naming the file and what is wrong; neither reads out of bounds.
