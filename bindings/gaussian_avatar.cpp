@@ -133,19 +133,20 @@ void bind_gaussian_avatar(py::module_& m) {
           py::arg("maps"), "The rest-pose Gaussians with the correctives of (S, S, head_channels) maps.")
       .def(
           "posed",
-          [](const GaussianAvatar& a, const Motion& motion, const FloatArray& z, int threads) {
+          [](const GaussianAvatar& a, const Motion& motion, const FloatArray& z, int threads, int first, int count) {
             const long d = a.decoder().model().config.latent_dim;
             check_shape(z, {motion.frames, d}, "z");
             const MatrixRM zs = Eigen::Map<const MatrixRM>(z.data(), motion.frames, d);
             std::vector<GaussianCloud> clouds;
             {
               py::gil_scoped_release release;
-              clouds = a.posed(motion, zs, threads);
+              clouds = a.posed(motion, zs, threads, first, count);
             }
             return stacked(clouds, true);
           },
-          py::arg("motion"), py::arg("z"), py::arg("threads") = 0,
-          "World-space Gaussians per frame of a motion on the avatar's skeleton, z (frames, d_z): "
+          py::arg("motion"), py::arg("z"), py::arg("threads") = 0, py::arg("first") = 0, py::arg("count") = -1,
+          "World-space Gaussians for frames [first, first + count) of a motion on the avatar's skeleton "
+          "(count -1: to the end), z (motion frames, d_z): "
           "{'means': (F, N, 3), 'rotations': (F, N, 4) w x y z, 'scales', 'opacities', 'sh': (F, N, K, 3)}.");
 }
 

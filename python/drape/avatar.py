@@ -127,6 +127,7 @@ class AvatarModel:
         self.path = path
         self.provenance = core_avatar.provenance
         self.rig = core_avatar.rig
+        self.latents = core_avatar.latents  # the latent space the captures were encoded in, or None
         core_dynamics = core_avatar.dynamics  # each read validates and packs a copy: read once
         self.dynamics = Dynamics(core_dynamics, self.trained) if core_dynamics is not None else None
         self.gaussian_model = core_avatar.gaussian_avatar

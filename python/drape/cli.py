@@ -23,6 +23,16 @@ def _add_gains(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pose-response", type=_gain, default=1.0, help="pose force gain alpha_pose (default 1)")
 
 
+def _resolution(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"resolution is WIDTHxHEIGHT, got {text}") from None
+    if not (8 <= w <= 16384 and 8 <= h <= 16384):
+        raise argparse.ArgumentTypeError(f"resolution {text} is outside 8..16384 pixels a side")
+    return w, h
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python3 -m drape", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -35,6 +45,21 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--init", default="rest", help="rest | bank:N | seed:N (default rest)")
     p.add_argument("--groups", default=None, help="joint-group preset name or JSON mapping (default: auto)")
     p.add_argument("--threads", type=int, default=2)
+    _add_gains(p)
+
+    p = sub.add_parser("render", help="render the decoded avatar over a motion, without Blender")
+    p.add_argument("avatar", help="avatar file with a Gaussian avatar (.glb)")
+    p.add_argument("motion", help="motion (.bvh), retargeted onto the avatar unless on its skeleton")
+    p.add_argument("--out", required=True, help="folder for the frames (frame_NNNN.png or .exr)")
+    p.add_argument("--camera", default="front",
+                   help="front | orbit (both follow the character) | a camera JSON file (K, world_to_camera, width, "
+                        "height; or a capture's cameras.json)")
+    p.add_argument("--resolution", type=_resolution, default=(512, 512), help="WIDTHxHEIGHT (default 512x512)")
+    p.add_argument("--format", choices=["png", "exr"], default="png", help="png (RGBA) or exr (RGBA + depth layers)")
+    p.add_argument("--animation", default=None, help="also write an animation of the frames: .gif, or .mp4 (ffmpeg)")
+    p.add_argument("--latents", default=None, help="z from a bake (.npz or .npy) instead of the dynamics' rollout")
+    p.add_argument("--groups", default=None, help="joint groups of the motion for retargeting (default: auto)")
+    p.add_argument("--threads", type=int, default=0, help="threads (default: all)")
     _add_gains(p)
 
     p = sub.add_parser("info", help="describe an avatar file")
@@ -72,6 +97,22 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--integrator", default="implicit_spring_damper",
                    choices=["implicit_spring_damper", "semi_implicit_euler"],
                    help="the update (default: stable at any gains; semi_implicit_euler: the paper's)")
+    p.add_argument("--seed", type=int, default=0)
+
+    p = sub.add_parser("train-avatar", help="train the Gaussian avatar (maps, encoder, decoder) on captures")
+    p.add_argument("captures", nargs="+", help="capture folders (python3 -m drape capture) of one character")
+    p.add_argument("--out", required=True, help="the avatar file to write (.glb)")
+    p.add_argument("--config", default="small", help="decoder preset (paper, small, tiny) or a JSON file (default small)")
+    p.add_argument("--iterations", type=int, default=2000)
+    p.add_argument("--views", type=int, default=2, help="frame-and-camera views rendered per iteration")
+    p.add_argument("--lr", type=float, default=1.0, help="factor on every learning rate (default 1)")
+    p.add_argument("--dynamics", default=None,
+                   help="a trained avatar file whose dynamics and latent space to keep (default: train them here)")
+    p.add_argument("--dynamics-iterations", type=int, default=300)
+    p.add_argument("--train-fraction", type=float, default=0.7, help="each capture's first part that trains")
+    p.add_argument("--checkpoint", default=None, help="where to keep the training state (default OUT.ckpt)")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    p.add_argument("--pose-only", action="store_true", help="the paper's baseline: the decoder without the latent")
     p.add_argument("--seed", type=int, default=0)
 
     p = sub.add_parser("evaluate-dynamics", help="evaluate a trained model on captures (markdown report)")
@@ -135,6 +176,26 @@ def _train_dynamics(args) -> int:
     return 0
 
 
+def _train_avatar(args) -> int:
+    import shlex
+
+    from .training import avatar as training
+
+    if args.iterations < 1 or args.views < 1 or not args.lr > 0 or args.dynamics_iterations < 1:
+        raise _core.DrapeError("--iterations, --views and --dynamics-iterations must be positive, and so must --lr")
+    rates = {k: v * args.lr for k, v in training.DEFAULT_RATES.items()}
+    schedule = training.Schedule(iterations=args.iterations, views_per_step=args.views, rates=rates, seed=args.seed,
+                                 pose_only=args.pose_only)
+    typed = argv_for_provenance()
+    result = training.train_avatar_file(args.captures, args.out, config=args.config, schedule=schedule,
+                                        dynamics=args.dynamics, dynamics_iterations=args.dynamics_iterations,
+                                        train_fraction=args.train_fraction, checkpoint=args.checkpoint,
+                                        resume=args.resume,
+                                        command="python3 -m drape " + " ".join(map(shlex.quote, typed)) if typed else "")
+    print(f"wrote {args.out} (trained: {result['gaussians']} Gaussians, final loss {result['final_loss']:.4f})")
+    return 0
+
+
 def _evaluate_dynamics(args) -> int:
     import json
     import shlex
@@ -171,6 +232,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command in ("rollout", "bake"):
             return _rollout(args)
+        if args.command == "render":
+            from .render_avatar import render_command
+            result = render_command(args, progress=lambda line: print(f"\r{line}", end="", flush=True))
+            status = "" if result["trained"] else " (UNTRAINED avatar)"
+            print(f"\nwrote {result['frames']} frames to {result['out']}" +
+                  (f" and {args.animation}" if args.animation else "") + status)
+            return 0
         if args.command == "info":
             from .avatar import load
             print(load(args.model).describe())
@@ -202,6 +270,8 @@ def main(argv: list[str] | None = None) -> int:
             return _evaluate_dynamics(args)
         if args.command == "train-dynamics":
             return _train_dynamics(args)
+        if args.command == "train-avatar":
+            return _train_avatar(args)
         if args.command == "example-model":
             from .example_model import make_example_model, make_trained_example
             os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)

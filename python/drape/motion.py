@@ -35,6 +35,27 @@ def write_bvh(path: os.PathLike | str, motion: _core.Motion) -> None:
     _core.write_bvh(os.fspath(path), motion)
 
 
+def in_joint_order(motion: _core.Motion, joint_names: Sequence[str]) -> _core.Motion:
+    """The same motion with its joints listed in `joint_names`' order (a rig's, say; Blender
+    lists an armature's bones in its own order). Every joint must be present and each parent
+    must still come before its children."""
+    names = list(motion.joint_names)
+    if list(joint_names) == names:
+        return motion
+    missing = [n for n in joint_names if n not in names]
+    if missing or len(joint_names) != len(names):
+        raise _core.DrapeError(f"the motion's joints are not the rig's (missing: {', '.join(missing) or 'none'})")
+    order = np.array([names.index(n) for n in joint_names])
+    where = np.argsort(order)
+    parents = np.asarray(motion.parents)[order]
+    parents = np.where(parents < 0, -1, where[np.maximum(parents, 0)]).astype(np.int32)
+    if np.any(parents >= np.arange(len(parents))):
+        raise _core.DrapeError("in the rig's joint order a parent would follow its child")
+    return _core.Motion(list(joint_names), parents, np.asarray(motion.offsets)[order],
+                        np.asarray(motion.rotations)[:, order], np.asarray(motion.translations)[:, order],
+                        motion.frame_time)
+
+
 def joint_groups(joint_names: Sequence[str] | _core.Motion, groups: GroupSpec = None) -> _core.JointGroups:
     """Maps joints to the 14 anatomical groups.
 

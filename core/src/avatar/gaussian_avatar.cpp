@@ -74,17 +74,22 @@ GaussianCloud GaussianAvatar::canonical(const MatrixRM& maps) const {
   return g;
 }
 
-std::vector<GaussianCloud> GaussianAvatar::posed(const Motion& motion, const MatrixRM& z, int threads) const {
+std::vector<GaussianCloud> GaussianAvatar::posed(const Motion& motion, const MatrixRM& z, int threads, int first,
+                                                 int count) const {
   const DecoderConfig& c = decoder_.model().config;
   if (z.rows() != motion.frames || z.cols() != c.latent_dim)
     throw Error("avatar: z must be " + std::to_string(motion.frames) + " frames x " + std::to_string(c.latent_dim) +
                 ", got " + std::to_string(z.rows()) + " x " + std::to_string(z.cols()));
+  if (count < 0) count = motion.frames - first;
+  if (first < 0 || first + count > motion.frames)
+    throw Error("avatar: frames " + std::to_string(first) + ".." + std::to_string(first + count - 1) +
+                " are outside the motion's 0.." + std::to_string(motion.frames - 1));
   const std::vector<float> inputs = pose_input(rig_, motion);
   const std::vector<JointPose> poses = posed_joints(rig_, motion);
   const std::size_t J = std::size_t(rig_.joint_count()), width = 6 * J;
   std::vector<GaussianCloud> out;
-  out.reserve(std::size_t(motion.frames));
-  for (int f = 0; f < motion.frames; ++f) {
+  out.reserve(std::size_t(count));
+  for (int f = first; f < first + count; ++f) {
     const MatrixRM maps =
         decoder_.run({&inputs[std::size_t(f) * width], width}, {z.row(f).data(), std::size_t(c.latent_dim)}, threads).maps;
     GaussianCloud g = canonical(maps);

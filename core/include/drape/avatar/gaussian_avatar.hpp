@@ -26,8 +26,10 @@ class GaussianAvatar {
   // decoder's output) applied in each texel's tangent frame.
   GaussianCloud canonical(const MatrixRM& maps) const;
 
-  // One cloud per frame of `motion` (on the rig's skeleton), z: frames x d_z.
-  std::vector<GaussianCloud> posed(const Motion& motion, const MatrixRM& z, int threads = 0) const;
+  // One cloud per frame of `motion` (on the rig's skeleton) in [first, first + count) (count < 0:
+  // to the end), z: one row per frame of the motion, d_z columns.
+  std::vector<GaussianCloud> posed(const Motion& motion, const MatrixRM& z, int threads = 0, int first = 0,
+                                   int count = -1) const;
 
  private:
   Rig rig_;
