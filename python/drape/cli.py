@@ -54,7 +54,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--camera", default="front",
                    help="front | orbit (both follow the character) | a camera JSON file (K, world_to_camera, width, "
                         "height; or a capture's cameras.json)")
-    p.add_argument("--resolution", type=_resolution, default=(512, 512), help="WIDTHxHEIGHT (default 512x512)")
+    p.add_argument("--resolution", type=_resolution, default=None,
+                   help="WIDTHxHEIGHT (default 512x512, or a camera file's own)")
     p.add_argument("--format", choices=["png", "exr"], default="png", help="png (RGBA) or exr (RGBA + depth layers)")
     p.add_argument("--animation", default=None, help="also write an animation of the frames: .gif, or .mp4 (ffmpeg)")
     p.add_argument("--latents", default=None, help="z from a bake (.npz or .npy) instead of the dynamics' rollout")

@@ -79,12 +79,13 @@ def read_camera(path: str, width: int | None, height: int | None) -> View:
     return View(K, w2c, w, h)
 
 
-def cameras_for(spec: str, motion: _core.Motion, rig: _core.Rig, width: int, height: int) -> list:
-    """One camera per frame. front: facing the character's front (+Z), following its pelvis;
+def cameras_for(spec: str, motion: _core.Motion, rig: _core.Rig, width: int | None, height: int | None) -> list:
+    """One camera per frame (width, height None: 512 x 512, or the camera file's). front: facing the character's front (+Z), following its pelvis;
     orbit: the same distance, one turn around it over the clip; else a camera file."""
     if spec not in ("front", "orbit"):
         view = read_camera(spec, width, height)
         return [view] * motion.frames
+    width, height = width or 512, height or 512
     _, positions = _core.posed_joints(rig, motion)
     root = positions[:, 0]
     low, high = positions[..., 1].min() - 0.1, positions[..., 1].max() + 0.3  # joints lie inside the body
@@ -183,7 +184,7 @@ def render_command(args, progress=print) -> dict:
 
     avatar = load(args.avatar)
     avatar.require_gaussians()
-    width, height = args.resolution
+    width, height = args.resolution or (None, None)
     fps = avatar.dynamics.frame_rate if avatar.dynamics is not None else 30.0
     motion = motion_on_rig(read_bvh(args.motion), avatar.rig, fps, args.groups)
     z = latents_for(avatar, motion, args.latents, stiffness=args.stiffness, damping=args.damping,

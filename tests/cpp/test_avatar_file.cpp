@@ -295,3 +295,48 @@ TEST(AvatarFile, KeepsTheLatentSpaceAndChecksItAgainstTheDynamics) {
   nan.latents->projection(2, 3) = std::nanf("");
   EXPECT_THROW(serialize_avatar(nan), Error);
 }
+
+namespace {
+
+float bf16_rounded(float v) {
+  std::uint32_t bits;
+  std::memcpy(&bits, &v, 4);
+  bits &= 0xffff0000u;
+  std::memcpy(&v, &bits, 4);
+  return v;
+}
+
+}  // namespace
+
+TEST(AvatarFile, Bfloat16ValuedTensorsAreStoredAtHalfTheSizeAndReadExactly) {
+  Avatar full = avatar(), rounded = avatar();
+  for (auto& net : rounded.dynamics->nets)
+    for (auto& layer : net.layers)
+      for (Eigen::Index i = 0; i < layer.weight.size(); ++i) layer.weight.data()[i] = bf16_rounded(layer.weight.data()[i]);
+  const auto a = serialize_avatar(full), b = serialize_avatar(rounded);
+  std::size_t weights = 0;
+  for (const auto& net : rounded.dynamics->nets)
+    for (const auto& layer : net.layers) weights += std::size_t(layer.weight.size());
+  EXPECT_LE(b.size() + 2 * weights, a.size() + 40 * 12);  // 2 bytes a weight saved, less 12 table entries
+  const Avatar back = parse_avatar(b, "b.glb");
+  for (int n = 0; n < 4; ++n)
+    for (std::size_t l = 0; l < back.dynamics->nets[n].layers.size(); ++l)
+      EXPECT_EQ(back.dynamics->nets[n].layers[l].weight, rounded.dynamics->nets[n].layers[l].weight);
+  const std::string text(b.begin(), b.end());
+  EXPECT_NE(text.find("\"encoding\":\"bfloat16\""), std::string::npos);
+
+  const auto weight0 = [](nlohmann::json& j) -> nlohmann::json& {
+    return j["extensions"]["DRAPE_avatar"]["tensors"]["dynamics.mass.0.weight"];
+  };
+  EXPECT_NE(error_of(resealed(b, [&](auto& j, auto&) { weight0(j)["encoding"] = "float8"; })).find("unknown 'encoding'"),
+            std::string::npos);
+  EXPECT_NE(error_of(resealed(b, [&](auto& j, auto&) { weight0(j).erase("encoding"); })).find("float32 SCALAR"),
+            std::string::npos);
+  EXPECT_NE(error_of(resealed(b, [&](auto& j, auto& bin) {
+              const int acc = weight0(j)["accessor"].template get<int>();
+              const auto& view = j["bufferViews"][j["accessors"][acc]["bufferView"].template get<int>()];
+              const std::uint16_t inf = 0x7f80;  // bfloat16 infinity
+              std::memcpy(bin.data() + view["byteOffset"].template get<std::size_t>(), &inf, 2);
+            })).find("non-finite"),
+            std::string::npos);
+}

@@ -31,7 +31,7 @@ def test_posed_gaussians_match_pytorch(rig):
     motion = procedural.walk_turn_stop(fps=30.0)
     frames = [0, 40, 80]
     z = np.random.default_rng(1).normal(size=(motion.frames, 128)).astype(np.float32)
-    core = _core.GaussianAvatar(core_model(model, trained=False), rig)
+    core = _core.GaussianAvatar(core_model(model, trained=False, bfloat16_networks=False), rig)
     assert len(core) == len(model.texels)
     out = core.posed(motion, z, threads=2)
     pose_in = torch.from_numpy(_core.pose_input(rig, motion))
@@ -53,7 +53,7 @@ def test_posed_gaussians_match_pytorch(rig):
 def test_an_untrained_decoder_leaves_the_template(rig):
     anchors = _core.uv_anchors(rig.meshes[0], 32)
     model = GaussianAvatar(preset("tiny", joints=len(rig.joint_names)), anchors, np.asarray(rig.rest_positions))
-    core = _core.GaussianAvatar(core_model(model, trained=False), rig)
+    core = _core.GaussianAvatar(core_model(model, trained=False, bfloat16_networks=False), rig)
     rest = procedural.walk_turn_stop(fps=30.0)
     out = core.posed(rest, np.zeros((rest.frames, 128), np.float32))
     canonical = core.canonical(np.zeros((32, 32, model.config.head_channels), np.float32))
@@ -64,7 +64,7 @@ def test_an_untrained_decoder_leaves_the_template(rig):
 def test_the_avatar_file_keeps_the_gaussian_avatar(rig, tmp_path, example_path):
     model = _avatar(rig, seed=2)
     a = _core.read_avatar(str(example_path))
-    a.gaussian_avatar = core_model(model, trained=False)
+    a.gaussian_avatar = core_model(model, trained=False, bfloat16_networks=False)
     path = tmp_path / "with-decoder.glb"
     _core.write_avatar(str(path), a)
     back = load(path)
@@ -83,7 +83,7 @@ def test_the_avatar_file_keeps_the_gaussian_avatar(rig, tmp_path, example_path):
 
 def test_mismatched_avatars_are_refused(rig, tmp_path, example_path):
     model = _avatar(rig)
-    gm = core_model(model, trained=False)
+    gm = core_model(model, trained=False, bfloat16_networks=False)
     a = _core.read_avatar(str(example_path))
     a.gaussian_avatar = gm
     other = _core.Rig([*rig.joint_names, "extra"], np.append(rig.parents, 0).astype(np.int32),
@@ -103,3 +103,24 @@ def test_mismatched_avatars_are_refused(rig, tmp_path, example_path):
     with pytest.raises(_core.DrapeError, match="template_mesh 3"):
         _core.write_avatar(str(tmp_path / "bad.glb"), a)
     assert not (tmp_path / "bad.glb").exists()
+
+
+def test_bfloat16_networks_cost_little(rig):
+    from drape.rendering import render_gaussians
+    from drape.render_avatar import look_at
+
+    model = _avatar(rig, seed=4)
+    with torch.no_grad():
+        model.decoder.head.weight.mul_(0.2)  # correctives of a trained avatar's size
+    motion = procedural.walk_turn_stop(fps=30.0)
+    z = np.random.default_rng(2).normal(size=(motion.frames, 128)).astype(np.float32)
+    full = _core.GaussianAvatar(core_model(model, trained=False, bfloat16_networks=False), rig).posed(motion, z, first=60, count=1)
+    half = _core.GaussianAvatar(core_model(model, trained=False), rig).posed(motion, z, first=60, count=1)
+    assert 0 < np.abs(full["means"] - half["means"]).max() < 2e-3
+    view = look_at([1.0, 1.2, 3.0], [1.0, 0.9, 0.0], 128, 128, 150.0)
+    names = ("means", "rotations", "scales", "opacities", "sh")
+    a, b = (render_gaussians(*(g[n][0] for n in names), view) for g in (full, half))
+    mask = a.alpha > 0.5
+    assert mask.sum() > 200
+    psnr = 10 * np.log10(1 / np.mean((a.rgb - b.rgb)[mask] ** 2))
+    assert psnr > 40, psnr

@@ -237,8 +237,14 @@ Tensor read_tensor(const tinygltf::Model& model, const nlohmann::json& tensors, 
   const long index = entry["accessor"].get<long>();
   if (index < 0 || std::size_t(index) >= model.accessors.size()) fail(source, what + " names accessor " + std::to_string(index) + ", which does not exist");
   const tinygltf::Accessor& acc = model.accessors[std::size_t(index)];
-  if (acc.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT || acc.type != TINYGLTF_TYPE_SCALAR || acc.normalized)
-    fail(source, what + " must be a float32 SCALAR accessor");
+  // glTF has no 16-bit float type: a bfloat16 tensor is an unsigned 16-bit accessor of the
+  // values' high halves, marked so in the tensor table.
+  const bool bf16 = entry.contains("encoding");
+  if (bf16 && entry["encoding"] != "bfloat16") fail(source, what + " has an unknown 'encoding' (Drape knows \"bfloat16\")");
+  const int component = bf16 ? TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT : TINYGLTF_COMPONENT_TYPE_FLOAT;
+  if (acc.componentType != component || acc.type != TINYGLTF_TYPE_SCALAR || acc.normalized)
+    fail(source, what + (bf16 ? " must be an unsigned 16-bit SCALAR accessor (bfloat16 bits)"
+                              : " must be a float32 SCALAR accessor"));
   if (acc.sparse.isSparse) fail(source, what + " must not be sparse");
   if (acc.count != numel)
     fail(source, what + " holds " + std::to_string(acc.count) + " values but its shape needs " + std::to_string(numel));
@@ -246,15 +252,26 @@ Tensor read_tensor(const tinygltf::Model& model, const nlohmann::json& tensors, 
     fail(source, what + " has no valid buffer view");
   const tinygltf::BufferView& view = model.bufferViews[std::size_t(acc.bufferView)];
   if (view.buffer != 0 || model.buffers.empty()) fail(source, what + " must live in the file's binary chunk");
-  if (view.byteStride != 0 && view.byteStride != 4) fail(source, what + " must be tightly packed");
+  const std::size_t width = bf16 ? 2 : 4;
+  if (view.byteStride != 0 && std::size_t(view.byteStride) != width) fail(source, what + " must be tightly packed");
   const auto& data = model.buffers[0].data;
-  const std::size_t bytes = numel * 4;
+  const std::size_t bytes = numel * width;
   if (view.byteOffset > data.size() || view.byteLength > data.size() - view.byteOffset)
     fail(source, what + ": its buffer view runs past the end of the buffer");
   if (acc.byteOffset > view.byteLength || bytes > view.byteLength - acc.byteOffset)
     fail(source, what + ": its accessor runs past the end of its buffer view");
   t.values.resize(numel);
-  std::memcpy(t.values.data(), data.data() + view.byteOffset + acc.byteOffset, bytes);
+  const unsigned char* at = data.data() + view.byteOffset + acc.byteOffset;
+  if (bf16) {
+    for (std::size_t i = 0; i < numel; ++i) {
+      std::uint16_t half;
+      std::memcpy(&half, at + 2 * i, 2);
+      const std::uint32_t bits = std::uint32_t(half) << 16;
+      std::memcpy(&t.values[i], &bits, 4);
+    }
+  } else {
+    std::memcpy(t.values.data(), at, bytes);
+  }
   for (std::size_t i = 0; i < numel; ++i)
     if (!std::isfinite(t.values[i])) fail(source, what + " holds a non-finite value at index " + std::to_string(i));
   return t;
@@ -413,6 +430,21 @@ int Writer::add_ushorts(const std::uint16_t* values, std::size_t count, int comp
 void Writer::add_tensor(const std::string& name, std::vector<long> shape, const float* values) {
   std::size_t count = 1;
   for (long d : shape) count *= std::size_t(d);
+  // Tensors whose every value is a bfloat16 value (as Drape's trainers leave weights) are
+  // stored at half the size, losslessly.
+  std::vector<std::uint16_t> halves(count);
+  bool bf16 = count > 0;
+  for (std::size_t i = 0; bf16 && i < count; ++i) {
+    std::uint32_t bits;
+    std::memcpy(&bits, &values[i], 4);
+    bf16 = (bits & 0xffffu) == 0;
+    halves[i] = std::uint16_t(bits >> 16);
+  }
+  if (bf16) {
+    const int index = add_accessor(halves.data(), count * 2, count, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, 1);
+    tensors_[name] = {{"accessor", index}, {"shape", shape}, {"encoding", "bfloat16"}};
+    return;
+  }
   const int index = add_accessor(values, count * 4, count, TINYGLTF_COMPONENT_TYPE_FLOAT, 1);
   tensors_[name] = {{"accessor", index}, {"shape", shape}};
 }

@@ -149,9 +149,18 @@ class GaussianAvatar(nn.Module):
         return means, rotations, scales, opacities, sh
 
 
-def core_model(avatar: GaussianAvatar, trained: bool, template_mesh: int = 0) -> _core.GaussianAvatarModel:
-    """The avatar's learned tensors as the core reads them (validated there)."""
+def core_model(avatar: GaussianAvatar, trained: bool, template_mesh: int = 0,
+               bfloat16_networks: bool = True) -> _core.GaussianAvatarModel:
+    """The avatar's learned tensors as the core reads them (validated there). With
+    `bfloat16_networks` the encoder's and decoder's tensors are rounded to bfloat16 values,
+    which the avatar file stores at half the size (docs/asset-format.md); the canonical maps
+    stay float32. docs/avatar-model.md says what the rounding costs."""
     import json
 
+    state = folded_state(avatar)
+    if bfloat16_networks:
+        for name, value in state.items():
+            if name.startswith(("encoder.", "decoder.")):
+                state[name] = torch.from_numpy(value).to(torch.bfloat16).float().numpy()
     return _core.GaussianAvatarModel(json.dumps(avatar.config.to_dict()), avatar.texels.numpy().astype(np.int32),
-                                     folded_state(avatar), template_mesh, trained)
+                                     state, template_mesh, trained)
