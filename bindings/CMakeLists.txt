@@ -10,6 +10,8 @@ pybind11_add_module(_core
   gaussian_avatar.cpp
 )
 target_link_libraries(_core PRIVATE drape_core)
+# OpenBLAS's symbols stay inside the module: Blender and NumPy bring BLAS libraries of their own.
+target_link_options(_core PRIVATE -Wl,--exclude-libs,ALL)
 # The module lands inside the Python package so `import drape` finds it from the source tree;
 # builds for comparison (other -march values) put theirs elsewhere.
 set(DRAPE_MODULE_DIR "${PROJECT_SOURCE_DIR}/python/drape" CACHE PATH "where drape._core is written")

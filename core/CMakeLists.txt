@@ -37,6 +37,12 @@ if(DRAPE_ARCH STREQUAL "native")
   set_source_files_properties(src/render/rasterize.cpp PROPERTIES COMPILE_OPTIONS "-mprefer-vector-width=512")
 endif()
 target_include_directories(drape_core PUBLIC include)
+# The decoder's matrix products run on Debian's OpenBLAS, which is built for every x86-64 and picks
+# its kernels for the CPU at run time; linked statically, so the add-on's module carries it.
+pkg_check_modules(OpenBLAS REQUIRED openblas)
+find_library(DRAPE_OPENBLAS_STATIC NAMES libopenblas.a HINTS ${OpenBLAS_LIBRARY_DIRS} REQUIRED)
+target_include_directories(drape_core PRIVATE ${OpenBLAS_INCLUDE_DIRS})
+target_link_libraries(drape_core PRIVATE ${DRAPE_OPENBLAS_STATIC})
 target_link_libraries(drape_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json
                       PkgConfig::OpenImageIO)
 # GCC 12 reports false maybe-uninitialized warnings inside its AVX-512 headers (through Eigen).

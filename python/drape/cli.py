@@ -72,9 +72,11 @@ def _parser() -> argparse.ArgumentParser:
     _add_gains(p)
 
     p = sub.add_parser("bench", help="benchmarks, printed as JSON")
-    p.add_argument("what", choices=["dynamics", "render"])
+    p.add_argument("what", choices=["dynamics", "render", "decoder"])
     p.add_argument("--frames", type=int, default=2000, help="rollout steps per measurement")
     p.add_argument("--quick", action="store_true", help="fewer repeats, no torch.compile (for tests)")
+    p.add_argument("--avatar", default="examples/drape-avatar.glb",
+                   help="decoder: the avatar whose whole frame is timed (default: the shipped one)")
 
     p = sub.add_parser("capture", help="make a synthetic multi-view capture in Blender (docs/dataset-format.md)")
     p.add_argument("--out", required=True, help="a new (or empty) folder for the dataset")
@@ -125,6 +127,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--train-fraction", type=float, default=0.7, help="the split the model was trained with")
     p.add_argument("--ablation-iterations", type=int, default=300,
                    help="training iterations of the ablations, as many as the model had (0: no ablations)")
+
+    p = sub.add_parser("evaluate-avatar", help="PSNR/SSIM of a trained avatar on held-out captures (markdown report)")
+    p.add_argument("avatar")
+    p.add_argument("captures", nargs="+", help="captures to evaluate on (other motions than the avatar trained on)")
+    p.add_argument("--baseline", default=None, help="a pose-only avatar (train-avatar --pose-only) to compare with")
+    p.add_argument("--out", required=True, help="the markdown report (the JSON and the picture strip go beside it)")
+    p.add_argument("--stride", type=int, default=3, help="evaluate every N-th frame (default 3)")
 
     p = sub.add_parser("example-model", help="write the example avatar file (untrained, or --trained)")
     p.add_argument("--out", required=True)
@@ -223,6 +232,30 @@ def _evaluate_dynamics(args) -> int:
     return 0
 
 
+def _evaluate_avatar(args) -> int:
+    import json
+    import shlex
+
+    from .evaluation import avatar as ev
+
+    if args.stride < 1:
+        raise _core.DrapeError("--stride must be at least 1")
+    results, pictures = ev.evaluate(args.avatar, args.captures, args.baseline, stride=args.stride,
+                                    progress=lambda line: print(f"\r{line}", end="", flush=True))
+    print()
+    out_dir, stem = os.path.dirname(os.path.abspath(args.out)), os.path.splitext(os.path.basename(args.out))[0]
+    os.makedirs(os.path.join(out_dir, "images"), exist_ok=True)
+    strip = os.path.join("images", stem + "-strip.png")
+    ev.strip(pictures, os.path.join(out_dir, strip))
+    command = "python3 -m drape " + " ".join(shlex.quote(a) for a in (argv_for_provenance() or []))
+    with open(args.out, "w") as f:
+        f.write(ev.markdown(results, command, strip))
+    with open(os.path.splitext(args.out)[0] + ".json", "w") as f:
+        json.dump(results, f, indent=1)
+    print(f"wrote {args.out} and {os.path.join(out_dir, strip)}")
+    return 0
+
+
 def argv_for_provenance():
     """The command line as typed, when run as python3 -m drape."""
     return sys.argv[1:] if sys.argv and sys.argv[0].endswith(("__main__.py", "drape")) else None
@@ -251,6 +284,11 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "bench":
             import json
+            if args.what == "decoder":
+                from .bench_decoder import bench_decoder
+                print(json.dumps(bench_decoder(quick=args.quick, avatar=args.avatar,
+                                               progress=lambda line: print(line, file=sys.stderr)), indent=2))
+                return 0
             if args.what == "render":
                 from .bench_render import bench_render
                 print(json.dumps(bench_render(quick=args.quick), indent=2))
@@ -267,6 +305,8 @@ def main(argv: list[str] | None = None) -> int:
                            progress=lambda line: print(f"\r{line}", end="", flush=True))
             print(f"\nwrote {args.out}: {meta['frames']} frames x {meta['cameras']} cameras in {meta['seconds_to_make']} s")
             return 0
+        if args.command == "evaluate-avatar":
+            return _evaluate_avatar(args)
         if args.command == "evaluate-dynamics":
             return _evaluate_dynamics(args)
         if args.command == "train-dynamics":

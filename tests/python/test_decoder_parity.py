@@ -82,12 +82,14 @@ def test_every_stage_matches_pytorch(name):
     assert np.abs(out["maps"]).max() > 1e-3  # the test compares numbers, not zeros
 
 
-def test_thread_count_does_not_change_results():
-    config = preset("tiny", joints=3)
+@pytest.mark.parametrize("name", ["tiny", "small"])
+def test_thread_count_does_not_change_results(name):
+    config = preset(name, joints=3)
     _, core = _pair(config, seed=3)
     pose, z = np.random.default_rng(0).normal(size=(2, 18)).astype(np.float32), np.ones(128, np.float32)
     one = core.run(pose[0], z, threads=1)["maps"]
-    np.testing.assert_array_equal(one, core.run(pose[0], z, threads=2)["maps"])
+    for threads in (2, 3):
+        np.testing.assert_array_equal(one, core.run(pose[0], z, threads=threads)["maps"])
     assert not np.array_equal(one, core.run(pose[1], z, threads=1)["maps"])
 
 

@@ -60,6 +60,10 @@ AvatarDecoder::AvatarDecoder(GaussianAvatarModel model) : model_(std::move(model
     channels = c.upsample_channels[b];
   }
   convs_.push_back(conv_of(model_, "decoder.head"));
+  // The output queries do not depend on the input: their projection is made once.
+  const NamedTensor& queries = model_.tensor("decoder.output_queries");
+  const nn::Matrix q = Eigen::Map<const nn::Matrix>(queries.values.data(), queries.shape[0], queries.shape[1]);
+  output_queries_ = layer(model_, "decoder.output_attention.query", q, 1);
 }
 
 AvatarDecoder::~AvatarDecoder() = default;
@@ -113,9 +117,11 @@ DecoderStages AvatarDecoder::run(std::span<const float> pose_input, std::span<co
   // Output queries attend to the latent array; the result is an H x H map of d channels.
   const nn::Matrix hn = norm(m, "decoder.output_norm", h);
   const NamedTensor& queries = m.tensor("decoder.output_queries");
-  const nn::Matrix q = Eigen::Map<const nn::Matrix>(queries.values.data(), queries.shape[0], queries.shape[1]);
-  nn::Matrix f = q + attend(m, "decoder.output_attention", q, layer(m, "decoder.output_key", hn, threads),
-                            layer(m, "decoder.output_value", hn, threads), threads);
+  nn::Matrix f = layer(m, "decoder.output_attention.out",
+                       nn::attention(output_queries_, layer(m, "decoder.output_key", hn, threads),
+                                     layer(m, "decoder.output_value", hn, threads), c.heads, threads),
+                       threads);
+  f += Eigen::Map<const nn::Matrix>(queries.values.data(), queries.shape[0], queries.shape[1]);
   if (keep_stages) {
     out.driving = p;
     out.tokens = x;

@@ -1,35 +1,60 @@
 #include "nn.hpp"
 
+#include <cblas.h>
+
 #include <algorithm>
 #include <cmath>
+#include <mutex>
 
 #include "../render/parallel.hpp"
 
 namespace drape::nn {
 namespace {
 
-constexpr long kRowBlock = 64;  // rows of a matrix product one task takes
+constexpr long kRowBlock = 64;  // rows of an attention task
+// Rows (or, for few rows, columns) of a linear layer's product per task: fixed, so the same
+// products are computed whatever the thread count, and large, so packing the weights for
+// each is a small part of its work.
+constexpr long kLinearRows = 512, kLinearColumns = 256;
 
 long blocks_of(long n, long block) { return (n + block - 1) / block; }
+
+// C (m x n, row stride ldc) = A (m x k, stride lda) B^T, B being n x k (stride ldb), plus
+// beta C. OpenBLAS (Debian's, which picks its kernels for the CPU it runs on) computes; the
+// threads are ours, so it is told to use one of its own per call.
+void gemm_nt(long m, long n, long k, const float* a, long lda, const float* b, long ldb, float* c, long ldc,
+             float beta = 0.0f) {
+  static std::once_flag single;
+  std::call_once(single, [] { openblas_set_num_threads(1); });
+  cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, int(m), int(n), int(k), 1.0f, a, int(lda), b, int(ldb), beta, c,
+              int(ldc));
+}
+
+// C (m x n) = A (m x k) B, B being k x n (stride ldb).
+void gemm_nn(long m, long n, long k, const float* a, long lda, const float* b, long ldb, float* c, long ldc) {
+  cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, int(m), int(n), int(k), 1.0f, a, int(lda), b, int(ldb), 0.0f,
+              c, int(ldc));
+}
 
 }  // namespace
 
 Matrix linear(const Matrix& x, const LinearView& layer, int threads) {
-  const long n = x.rows(), out = layer.weight.rows();
+  const long n = x.rows(), in = x.cols(), out = layer.weight.rows();
   Matrix y(n, out);
   const Eigen::Map<const Eigen::RowVectorXf> bias(layer.bias.data(), out);
-  if (n >= kRowBlock * std::max(1, threads) / 2) {
-    splat::parallel_for(std::size_t(blocks_of(n, kRowBlock)), threads, [&](std::size_t b, int) {
-      const long r0 = long(b) * kRowBlock, rows = std::min(kRowBlock, n - r0);
-      y.middleRows(r0, rows).noalias() = x.middleRows(r0, rows) * layer.weight.transpose();
-      y.middleRows(r0, rows).rowwise() += bias;
+  if (n >= 64) {
+    const long share = n <= 2 * kLinearRows ? (n + 1) / 2 : kLinearRows;
+    splat::parallel_for(std::size_t(blocks_of(n, share)), threads, [&](std::size_t b, int) {
+      const long r0 = long(b) * share, rows = std::min(share, n - r0);
+      y.middleRows(r0, rows).rowwise() = bias;
+      gemm_nt(rows, out, in, x.row(r0).data(), in, layer.weight.data(), in, y.row(r0).data(), out, 1.0f);
     });
   } else {  // few rows (a single vector): split the outputs instead
-    const long block = std::max(16L, (out + 4 * threads - 1) / std::max(1, 4 * threads));
+    const long block = kLinearColumns;
     splat::parallel_for(std::size_t(blocks_of(out, block)), threads, [&](std::size_t b, int) {
       const long c0 = long(b) * block, cols = std::min(block, out - c0);
-      y.middleCols(c0, cols).noalias() = x * layer.weight.middleRows(c0, cols).transpose();
-      y.middleCols(c0, cols).rowwise() += bias.segment(c0, cols);
+      y.middleCols(c0, cols).rowwise() = bias.segment(c0, cols);
+      gemm_nt(n, cols, in, x.data(), in, layer.weight.row(c0).data(), in, y.data() + c0, out, 1.0f);
     });
   }
   return y;
@@ -50,19 +75,20 @@ Matrix layer_norm(const Matrix& x, std::span<const float> weight, std::span<cons
 }
 
 Matrix attention(const Matrix& q, const Matrix& k, const Matrix& v, int heads, int threads) {
-  const long m = q.rows(), dh = q.cols() / heads;
+  const long m = q.rows(), n = k.rows(), d = q.cols(), dh = d / heads;
   const float scale = 1.0f / std::sqrt(float(dh));
-  Matrix o(m, q.cols());
+  Matrix o(m, d);
   const long row_blocks = blocks_of(m, kRowBlock);
   splat::parallel_for(std::size_t(heads * row_blocks), threads, [&](std::size_t task, int) {
     const long h = long(task) / row_blocks, r0 = long(task) % row_blocks * kRowBlock, rows = std::min(kRowBlock, m - r0);
-    Matrix s = (q.block(r0, h * dh, rows, dh) * k.middleCols(h * dh, dh).transpose()) * scale;
+    Matrix s(rows, n);
+    gemm_nt(rows, n, dh, q.data() + r0 * d + h * dh, d, k.data() + h * dh, d, s.data(), n);
     for (long r = 0; r < rows; ++r) {
       auto row = s.row(r);
-      row = (row.array() - row.maxCoeff()).exp();
+      row = ((row.array() - row.maxCoeff()) * scale).exp();
       row /= row.sum();
     }
-    o.block(r0, h * dh, rows, dh).noalias() = s * v.middleCols(h * dh, dh);
+    gemm_nn(rows, dh, n, s.data(), n, v.data() + h * dh, d, o.data() + r0 * d + h * dh, d);
   });
   return o;
 }
@@ -111,8 +137,9 @@ Matrix conv(const Matrix& x, int height, int width, const Conv& c, int threads) 
           }
         }
       }
-    y.middleRows(y0 * width, rows * width).noalias() = patches * weight.transpose();
-    y.middleRows(y0 * width, rows * width).rowwise() += bias;
+    y.middleRows(y0 * width, rows * width).rowwise() = bias;
+    gemm_nt(rows * width, c.out, patch, patches.data(), patch, c.weight.data(), patch, y.row(y0 * width).data(), c.out,
+            1.0f);
   });
   return y;
 }

@@ -94,8 +94,9 @@ def prepare(data: TrainingData) -> AvatarData:
     return out
 
 
-def ssim(a, b, window: int = 11, sigma: float = 1.5):
-    """Mean SSIM of (H, W, 3) images in [0, 1], Gaussian window (as 3DGS computes it)."""
+def ssim_terms(a, b, window: int = 11, sigma: float = 1.5):
+    """The (1, 3, H, W) SSIM map of (H, W, 3) images in [0, 1], Gaussian window (as 3DGS
+    computes it)."""
     x, y = a.permute(2, 0, 1)[None], b.permute(2, 0, 1)[None]
     g = torch.exp(-((torch.arange(window) - window // 2) ** 2) / (2 * sigma * sigma))
     g = (g / g.sum()).to(a.dtype)
@@ -104,7 +105,11 @@ def ssim(a, b, window: int = 11, sigma: float = 1.5):
     mx, my = blur(x), blur(y)
     vx, vy, cxy = blur(x * x) - mx * mx, blur(y * y) - my * my, blur(x * y) - mx * my
     c1, c2 = 0.01 ** 2, 0.03 ** 2
-    return (((2 * mx * my + c1) * (2 * cxy + c2)) / ((mx * mx + my * my + c1) * (vx + vy + c2))).mean()
+    return ((2 * mx * my + c1) * (2 * cxy + c2)) / ((mx * mx + my * my + c1) * (vx + vy + c2))
+
+
+def ssim(a, b):
+    return ssim_terms(a, b).mean()
 
 
 def psnr(a, b, mask=None) -> float:

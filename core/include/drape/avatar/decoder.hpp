@@ -39,6 +39,7 @@ class AvatarDecoder {
  private:
   GaussianAvatarModel model_;
   std::vector<nn::Conv> convs_;  // per upsampling block conv1, conv2, skip (or none); then the head
+  MatrixRM output_queries_;      // Q_out W'_Q + b: the same for every input
 };
 
 }  // namespace drape
