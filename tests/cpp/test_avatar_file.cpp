@@ -340,3 +340,105 @@ TEST(AvatarFile, Bfloat16ValuedTensorsAreStoredAtHalfTheSizeAndReadExactly) {
             })).find("non-finite"),
             std::string::npos);
 }
+
+namespace {
+
+// A two-joint rig with one UV-mapped quad, and a tiny Gaussian avatar anchored on it.
+Avatar gaussian_avatar_file() {
+  Avatar a = avatar();
+  Rig rig;
+  rig.joint_names = {"hips", "spine"};
+  rig.parents = {-1, 0};
+  rig.rest_rotations = {Quat::Identity(), Quat::Identity()};
+  rig.rest_positions = {Vec3(0, 1, 0), Vec3(0, 1.3, 0)};
+  RigMesh quad;
+  quad.name = "body";
+  quad.positions = {-0.2f, 0.8f, 0, 0.2f, 0.8f, 0, 0.2f, 1.4f, 0, -0.2f, 1.4f, 0};
+  quad.uvs = {0.05f, 0.95f, 0.95f, 0.95f, 0.95f, 0.05f, 0.05f, 0.05f};
+  quad.joints = std::vector<int>(16, 0);
+  quad.weights = {1, 0, 0, 0, 1, 0, 0, 0, 0.5f, 0.5f, 0, 0, 0.5f, 0.5f, 0, 0};
+  for (int v : {2, 3}) quad.joints[std::size_t(4 * v + 1)] = 1;
+  quad.triangles = {0, 1, 2, 0, 2, 3};
+  quad.triangle_parts = {0, 0};
+  rig.meshes.push_back(quad);
+  a.rig = rig;
+  GaussianAvatarModel g;
+  g.config.joints = 2;
+  g.config.uv_size = 8;
+  g.config.latent_dim = a.dynamics->latent_dim;
+  g.config.driving_dim = 6;
+  g.config.encoder_hidden = 4;
+  g.config.tokens = 3;
+  g.config.token_features = 2;
+  g.config.width = 4;
+  g.config.latent_tokens = 2;
+  g.config.blocks = 1;
+  g.config.heads = 2;
+  g.config.mlp_ratio = 1;
+  g.config.output_size = 4;
+  g.config.upsample_channels = {3};
+  g.config.sh_degree = 1;
+  for (int t = 0; t < 64; ++t) g.texels.push_back(t);  // the quad covers the whole map
+  std::mt19937 rng(9);
+  std::normal_distribution<float> n(0, 0.1f);
+  for (const auto& [name, shape] : expected_tensors(g.config, g.gaussians())) {
+    NamedTensor t{shape, {}};
+    long count = 1;
+    for (long s : shape) count *= s;
+    for (long i = 0; i < count; ++i) t.values.push_back(n(rng));
+    g.tensors[name] = t;
+  }
+  a.gaussian_avatar = g;
+  return a;
+}
+
+}  // namespace
+
+TEST(AvatarFile, KeepsTheGaussianAvatar) {
+  const Avatar a = gaussian_avatar_file();
+  const Avatar back = parse_avatar(serialize_avatar(a), "g.glb");
+  ASSERT_TRUE(back.gaussian_avatar.has_value());
+  EXPECT_EQ(back.gaussian_avatar->texels, a.gaussian_avatar->texels);
+  EXPECT_EQ(back.gaussian_avatar->config.upsample_channels, std::vector<int>{3});
+  EXPECT_FALSE(back.gaussian_avatar->trained);
+  for (const auto& [name, t] : a.gaussian_avatar->tensors) EXPECT_EQ(back.gaussian_avatar->tensor(name).values, t.values) << name;
+  EXPECT_FALSE(parse_avatar(serialize_avatar(avatar()), "old.glb").gaussian_avatar.has_value());  // older files load
+}
+
+TEST(AvatarFile, RejectsBadGaussianAvatars) {
+  const auto bytes = serialize_avatar(gaussian_avatar_file());
+  using Edit = std::function<void(nlohmann::json&, std::vector<unsigned char>&)>;
+  const auto ext = [](nlohmann::json& j) -> nlohmann::json& { return j["extensions"]["DRAPE_avatar"]; };
+  const std::vector<std::pair<Edit, std::string>> cases{
+      {[&](auto& j, auto&) { ext(j)["avatar"]["decoder"].erase("width"); }, "'width' is missing"},
+      {[&](auto& j, auto&) { ext(j)["avatar"]["decoder"]["colour"] = 3; }, "unknown key 'colour'"},
+      {[&](auto& j, auto&) { ext(j)["avatar"]["decoder"]["heads"] = 3; }, "not a multiple of heads"},
+      {[&](auto& j, auto&) { ext(j)["avatar"]["decoder"]["blocks"] = "many"; }, "blocks must be an integer"},
+      {[&](auto& j, auto&) { ext(j)["avatar"]["decoder"]["uv_size"] = 16; }, "is not uv_size 16"},
+      {[&](auto& j, auto&) { ext(j)["avatar"]["decoder"]["tokens"] = 4; }, "decoder.z_expand.bias' has shape"},
+      {[&](auto& j, auto&) { ext(j)["avatar"]["decoder"]["joints"] = 3; }, "has shape"},
+      {[&](auto& j, auto&) { ext(j)["avatar"]["template_mesh"] = 4; }, "not one of the rig's 1 meshes"},
+      {[&](auto& j, auto&) { ext(j)["avatar"].erase("trained"); }, "avatar has no 'trained'"},
+      {[&](auto& j, auto&) { ext(j)["tensors"].erase("avatar.decoder.head.bias"); }, "avatar: tensor 'decoder.head.bias' is missing"},
+      {[&](auto& j, auto&) { ext(j)["tensors"]["avatar.stray"] = ext(j)["tensors"]["avatar.colours"]; },
+       "'stray' is not part of this decoder config"},
+      {[&](auto& j, auto&) { ext(j)["tensors"]["avatar.offsets"]["shape"] = {32, 6}; }, "'offsets' has shape [32, 6]"},
+      {[&](auto& j, auto&) { ext(j)["tensors"]["avatar.texels"] = ext(j)["tensors"]["avatar.opacity_logits"]; },
+       "must hold texel indices"},
+      {[&](auto& j, auto&) { ext(j)["avatar"]["decoder"]["latent_dim"] = 5; }, "has shape"},
+  };
+  for (const auto& [edit, message] : cases) {
+    const std::string error = error_of(resealed(bytes, edit));
+    EXPECT_NE(error.find(message), std::string::npos) << "expected '" << message << "', got: " << error;
+  }
+}
+
+TEST(AvatarFile, RefusesToWriteAGaussianAvatarThatDisagreesWithItsRig) {
+  Avatar a = gaussian_avatar_file();
+  a.gaussian_avatar->config.joints = 2;
+  a.rig->meshes.clear();
+  EXPECT_THROW(serialize_avatar(a), Error);
+  Avatar b = gaussian_avatar_file();
+  b.rig.reset();
+  EXPECT_THROW(serialize_avatar(b), Error);
+}
