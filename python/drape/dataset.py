@@ -23,6 +23,7 @@ class Camera:
     height: int
     K: np.ndarray                # (3, 3) pixels
     world_to_camera: np.ndarray  # (4, 4)
+    held_out: bool = False       # for novel-view evaluation only: never train on it
 
     def project(self, points: np.ndarray) -> np.ndarray:
         """(n, 3) world points -> (n, 2) pixel coordinates and (n,) depths along z."""
@@ -53,6 +54,11 @@ class Capture:
         if len(frontal) != 1:
             raise _core.DrapeError(f"{self.path / 'cameras.json'}: needs exactly one frontal camera")
         self.frontal = frontal[0]
+        if self.frontal.held_out:
+            raise _core.DrapeError(f"{self.path / 'cameras.json'}: the frontal camera cannot be held out "
+                                   "(the latents come from it)")
+        self.training_cameras = [c for c in self.cameras if not c.held_out]
+        self.held_out_cameras = [c for c in self.cameras if c.held_out]
         poses = self._npz("poses.npz")
         names = self._array(poses, "joint_names", "poses.npz", (-1,))
         if names.dtype.kind not in "US" or len(names) == 0:
@@ -151,9 +157,13 @@ class Capture:
         try:
             K = np.array(c["K"], dtype=np.float64)
             w2c = np.array(c["world_to_camera"], dtype=np.float64)
-            cam = Camera(str(c["name"]), c.get("frontal", False), int(c["width"]), int(c["height"]), K, w2c)
+            cam = Camera(str(c["name"]), c.get("frontal", False), int(c["width"]), int(c["height"]), K, w2c,
+                         c.get("held_out", False))
         except (KeyError, TypeError, ValueError) as e:
             raise _core.DrapeError(f"{where}: a camera entry is malformed ({e})") from None
+        if not isinstance(cam.held_out, bool):
+            raise _core.DrapeError(f"{where}: camera '{cam.name}': 'held_out' must be true or false, "
+                                   f"not {json.dumps(cam.held_out)}")
         # Names become folder names: nothing that could climb out of the capture.
         if not re.fullmatch(r"[A-Za-z0-9_-]{1,64}", cam.name) or not isinstance(cam.frontal, bool):
             raise _core.DrapeError(f"{where}: camera names are letters, digits, _ and -, and 'frontal' is true or false")

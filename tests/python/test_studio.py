@@ -66,6 +66,53 @@ def test_the_garment_projects_into_the_masks(tiny):
             assert _grow(mask, 3)[px[:, 1], px[:, 0]].all(), f"{cam.name} frame {frame}: skirt off the silhouette"
 
 
+def test_the_cameras_are_framed_to_the_performance(tiny):
+    """Each camera's focal length is chosen so the whole performance just fits: the character
+    fills most of the frontal view's height, and no view cuts it off."""
+    framing = tiny.meta["framing"]
+    assert framing["mode"] == "auto" and framing["margin"] == 0.08
+    assert 1.6 < framing["character_height"] < 1.9
+    focal_mm = [cam.K[0, 0] / cam.width * 36.0 for cam in tiny.cameras]
+    assert framing["focal_mm"][0] == pytest.approx(min(focal_mm), abs=1e-3)
+    assert framing["focal_mm"][1] == pytest.approx(max(focal_mm), abs=1e-3)
+    assert min(focal_mm) > 40, "zoomed in from the old fixed 24 mm"
+    spans = []
+    for frame in range(0, tiny.frames, 5):
+        rows = np.flatnonzero(tiny.mask(tiny.frontal, frame).any(axis=1))
+        spans.append((rows[-1] - rows[0] + 1) / tiny.frontal.height)
+    assert max(spans) > 0.8, f"the character spans at most {max(spans):.0%} of the frontal view's height"
+    for cam in tiny.cameras:
+        for frame in (0, 40, 75):
+            mask = tiny.mask(cam, frame)
+            edge = np.concatenate([mask[:2].ravel(), mask[-2:].ravel(), mask[:, :2].ravel(), mask[:, -2:].ravel()])
+            assert not edge.any(), f"{cam.name} frame {frame}: the character touches the image's edge"
+        # Aimed at the performance's centre from the ring (radius 3.5 m, height 1.1 m).
+        centre = -cam.world_to_camera[:3, :3].T @ cam.world_to_camera[:3, 3]
+        assert np.hypot(centre[0], centre[2]) == pytest.approx(3.5, abs=1e-4)
+        assert centre[1] == pytest.approx(1.1, abs=1e-4)
+        uv, _ = cam.project(np.array([framing["centre"]]))
+        np.testing.assert_allclose(uv[0], [cam.width / 2, cam.height / 2], atol=0.05)
+
+
+def test_the_images_show_colours_and_a_pattern(tiny):
+    """Not plain grey: body parts in several colours with a fine checker, the skirt red and cream."""
+    image, mask = tiny.image(tiny.frontal, 40).astype(int), tiny.mask(tiny.frontal, 40)
+    inner = mask & ~_grow(~mask, 1)  # away from the silhouette's anti-aliased rim
+    rgb = image[inner]
+    assert len(rgb) > 500
+    saturation = rgb.max(axis=1) - rgb.min(axis=1)
+    assert np.median(saturation) > 25, "the character looks grey"
+    # Several distinct colours: coarse colour bins that each hold over 2% of the pixels.
+    bins = np.unique(rgb // 64 @ [16, 4, 1], return_counts=True)[1]
+    assert (bins > 0.02 * len(rgb)).sum() >= 5, f"only {(bins > 0.02 * len(rgb)).sum()} distinct colours"
+    red = (rgb[:, 0] > 1.5 * rgb[:, 1] + 20) & (rgb[:, 0] > 1.5 * rgb[:, 2] + 20)
+    assert 0.05 < red.mean() < 0.6, f"the skirt's red squares cover {red.mean():.0%} of the character"
+    # A fine pattern: neighbouring pixels inside the character differ often and by a lot.
+    both = inner[:, 1:] & inner[:, :-1]
+    step = np.abs(image[:, 1:] - image[:, :-1]).sum(axis=-1)[both]
+    assert (step > 60).mean() > 0.1, f"local contrast: {(step > 60).mean():.0%} of neighbouring pixels differ"
+
+
 def test_the_skirt_swings_with_the_spin_and_keeps_its_waistband(tiny):
     v = tiny.garment_vertices
     pelvis = tiny.joint_positions[:, tiny.joint_names.index("hips")]
@@ -113,6 +160,47 @@ def test_bad_captures_are_named(tiny, tmp_path):
     assert r.returncode == 1 and "never written over" in r.stderr
     r = drape_cli("capture", "--preset", "huge", "--out", tmp_path / "x")
     assert r.returncode == 1 and "unknown capture preset" in r.stderr
+
+
+def test_held_out_cameras_are_flagged_and_checked(tiny, tmp_path):
+    assert tiny.held_out_cameras == [] and tiny.training_cameras == tiny.cameras
+    assert all(c["held_out"] is False for c in json.loads((tiny.path / "cameras.json").read_text())["cameras"])
+    copy = tmp_path / "copy"
+    shutil.copytree(tiny.path, copy, ignore=shutil.ignore_patterns("images", "masks"))
+    cams = json.loads((copy / "cameras.json").read_text())
+    cams["cameras"][2]["held_out"] = True
+    del cams["cameras"][3]["held_out"]  # optional, false when absent
+    (copy / "cameras.json").write_text(json.dumps(cams))
+    c = load_capture(copy)
+    assert [cam.name for cam in c.held_out_cameras] == ["ring01"] and c.camera("ring01").held_out
+    assert [cam.name for cam in c.training_cameras] == ["frontal", "ring00", "ring02", "ring03"]
+    assert c.frontal in c.training_cameras and not c.camera("ring02").held_out
+    for bad, message in (("yes", "'held_out' must be true or false"), (1, "'held_out' must be true or false"),
+                         (None, "'held_out' must be true or false")):
+        cams["cameras"][2]["held_out"] = bad
+        (copy / "cameras.json").write_text(json.dumps(cams))
+        with pytest.raises(drape.DrapeError, match=message):
+            load_capture(copy)
+    cams["cameras"][2]["held_out"] = False
+    cams["cameras"][0]["held_out"] = True
+    (copy / "cameras.json").write_text(json.dumps(cams))
+    with pytest.raises(drape.DrapeError, match="frontal camera cannot be held out"):
+        load_capture(copy)
+
+
+def test_the_avatar_preset_holds_out_four_cameras_at_both_heights():
+    from drape.studio.presets import PRESETS, settings
+    avatar = settings("avatar")
+    assert (avatar.cameras, avatar.ring_height, avatar.ring_height_alt, avatar.held_out) == (16, 1.1, 1.8, 4)
+    held = avatar.held_out_cameras()
+    assert held == [2, 5, 10, 13]  # 56, 124, 236 and 304 degrees from the frontal camera
+    assert sorted(k % 2 for k in held) == [0, 0, 1, 1]  # two low, two high
+    for name, preset in PRESETS.items():
+        if name != "avatar":
+            assert preset.held_out == 0 and preset.held_out_cameras() == [], name
+    assert PRESETS["tiny"].cameras == 4 and PRESETS["tiny"].resolution == 128 and PRESETS["tiny"].samples == 4
+    with pytest.raises(drape.DrapeError, match="at most half"):
+        settings("avatar", cameras=6)
 
 
 def test_any_rig_and_any_clip(tmp_path):

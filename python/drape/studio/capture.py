@@ -41,7 +41,7 @@ def capture(out: str | os.PathLike, settings: CaptureSettings, motion: str = "sp
         if not motion_path.exists():
             raise _core.DrapeError(f"{motion}: neither a procedural motion ({', '.join(procedural.MOTIONS)}) nor a file")
     args = {"zip": str(ADDON_ZIP), "character": str(character), "kind": kind, "motion": str(motion_path),
-            "settings": settings.to_dict(), "out": str(out)}
+            "settings": settings.to_dict(), "held_out": settings.held_out_cameras(), "out": str(out)}
     started = time.perf_counter()
     proc = subprocess.Popen([sys.executable, str(Path(__file__).with_name("scene.py")), "--", json.dumps(args)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -58,7 +58,7 @@ def capture(out: str | os.PathLike, settings: CaptureSettings, motion: str = "sp
     meta = {"format": "drape-capture", "format_version": 1, "settings": settings.to_dict(),
             "character": str(character), "character_kind": kind, "motion": motion, "motion_file": str(motion_path),
             "frames": done["frames"], "cameras": done["cameras"], "fps": 30.0,
-            "frontal_coverage": done["frontal_coverage"],
+            "frontal_coverage": done["frontal_coverage"], "framing": done["framing"],
             "seconds_to_make": round(time.perf_counter() - started, 1), "drape_version": _core.__version__,
             "created": datetime.datetime.now(datetime.timezone.utc).replace(microsecond=0).isoformat()}
     if done["frontal_coverage"] < 1.0:
