@@ -9,13 +9,15 @@ BUILD := build
 JOBS ?= 2
 EXAMPLE := examples/drape-example.glb
 TRAINED := examples/drape-trained.glb
+AVATAR := examples/drape-avatar.glb
 APT_PACKAGES := g++ cmake make python3-dev python3-venv libeigen3-dev pybind11-dev libtinygltf-dev nlohmann-json3-dev libopenimageio-dev pkg-config \
                 libgtest-dev libgmock-dev libbenchmark-dev libopenblas-dev blender python3-numpy xvfb xauth
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 ADDON_ZIP := $(BUILD)/drape-blender.zip
 
-.PHONY: build test test-cpp test-cpp-portable test-python demo bench deps clean install-addon screenshots
+.PHONY: build test test-cpp test-cpp-portable test-python demo bench deps clean install-addon screenshots \
+        example-avatar avatar-evaluation
 
 deps: $(BUILD)/.apt-stamp $(VENV)/.stamp
 
@@ -86,6 +88,17 @@ screenshots: build
 	  '{"zip": "$(CURDIR)/$(ADDON_ZIP)", "example": "$(CURDIR)/$(EXAMPLE)", "clip": "$(SHARED_DATA)/mocap/cmu_16_27_walk_turn.bvh", "out": "$(CURDIR)/docs/images"}'
 	$(VPY) docs/make_motion_sheet.py -- \
 	  '{"zip": "$(CURDIR)/$(ADDON_ZIP)", "example": "$(CURDIR)/$(EXAMPLE)", "mocap": "$(SHARED_DATA)/mocap", "rigs": "$(SHARED_DATA)/rigs", "out": "$(CURDIR)/docs/images"}'
+
+# The committed Gaussian avatar, remade from scratch (about an hour on 2 cores: three captures for
+# appearance, then the dynamics and the avatar trained on two of them).
+AVATAR_WORK := $(BUILD)/avatar-captures
+example-avatar: build
+	$(VPY) -m drape example-model --avatar --out $(AVATAR) --work $(AVATAR_WORK)
+
+# docs/avatar-evaluation.md: the shipped avatar against the pose-only baseline on the held-out
+# motion and cameras (the baseline is trained here, on the avatar's own captures).
+avatar-evaluation: build
+	$(VPY) -m drape example-model --avatar-evaluation --out docs/avatar-evaluation.md --work $(AVATAR_WORK)
 
 bench: build
 	$(VPY) -m drape bench dynamics

@@ -139,7 +139,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     p.add_argument("--trained", action="store_true",
                    help="capture the default character, train on it (minutes), write the trained example")
-    p.add_argument("--work", default="build/example-captures", help="where --trained keeps its captures")
+    p.add_argument("--avatar", action="store_true",
+                   help="capture the default character for appearance and train the Gaussian avatar on it (an hour "
+                        "or more; examples/drape-avatar.glb is made this way)")
+    p.add_argument("--iterations", type=int, default=None, help="--avatar: training iterations (default 2000)")
+    p.add_argument("--avatar-evaluation", action="store_true",
+                   help="train the pose-only baseline on the shipped avatar's captures and write the evaluation "
+                        "report to --out (docs/avatar-evaluation.md is made this way)")
+    p.add_argument("--work", default=None,
+                   help="where --trained and --avatar keep their captures (default build/example-captures, "
+                        "build/avatar-captures)")
     return parser
 
 
@@ -316,14 +325,26 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "example-model":
             from .example_model import make_example_model, make_trained_example
             os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-            if not args.trained:
+            if not (args.trained or args.avatar or args.avatar_evaluation):
                 make_example_model(args.out)
                 print(f"wrote {args.out} (untrained example model)")
                 return 0
             from .studio.capture import DEFAULT_CHARACTER
             if not DEFAULT_CHARACTER.exists():
                 make_example_model(DEFAULT_CHARACTER)
-            make_trained_example(args.out, args.work, DEFAULT_CHARACTER)
+            if args.avatar_evaluation:
+                from .example_model import evaluate_avatar_example
+                evaluate_avatar_example(args.out, "examples/drape-avatar.glb", args.work or "build/avatar-captures",
+                                        DEFAULT_CHARACTER)
+                print(f"wrote {args.out}")
+                return 0
+            if args.avatar:
+                from .example_model import AVATAR_ITERATIONS, make_avatar_example
+                make_avatar_example(args.out, args.work or "build/avatar-captures", DEFAULT_CHARACTER,
+                                    iterations=args.iterations or AVATAR_ITERATIONS)
+                print(f"wrote {args.out} (trained Gaussian avatar)")
+                return 0
+            make_trained_example(args.out, args.work or "build/example-captures", DEFAULT_CHARACTER)
             print(f"wrote {args.out} (trained example model)")
             return 0
     except (_core.DrapeError, OSError) as e:

@@ -14,6 +14,7 @@ from .motion import read_bvh, write_bvh
 ROOT = Path(__file__).resolve().parents[2]
 UNTRAINED_MODEL = ROOT / "examples" / "drape-example.glb"
 TRAINED_MODEL = ROOT / "examples" / "drape-trained.glb"  # made by `make demo` (example-model --trained)
+AVATAR = ROOT / "examples" / "drape-avatar.glb"  # committed; `make example-avatar` remakes it
 ADDON_ZIP = ROOT / "build" / "drape-blender.zip"
 
 
@@ -47,12 +48,59 @@ def run_demo(out_dir: str, model_path: str | None = None, stiffness: float = 1.0
     print(f"latents {latents_path}: z {result.z.shape}, max |z - z_ref| {distance.max():.3f}, final {distance[-1]:.4f}")
     print(f"plot    {plot_path}")
     outputs = {"latents": str(latents_path), "plot": str(plot_path), "motion": str(motion_path)}
+    if AVATAR.exists():
+        outputs.update(render_avatar_walk(out, motion_path))
+    else:
+        print(f"avatar   skipped: {AVATAR} is missing (make example-avatar makes it)")
     if model.rig is None:
         print("blender  skipped: the avatar file holds no rig to put in a scene")
     else:
         outputs.update(_blender_scene(out, model_path, motion_path, model.trained,
                                       {"stiffness": stiffness, "damping": damping, "pose_response": pose_response}))
     return outputs
+
+
+def render_avatar_walk(out: Path, motion_path: Path, size: int = 320) -> dict:
+    """The shipped Gaussian avatar walking the same motion, its latents rolled out by its own
+    dynamics: frames, a GIF and a strip of frames."""
+    from types import SimpleNamespace
+
+    from .render_avatar import render_command, write_animation
+
+    frames = out / "avatar-frames"
+    gif = out / "avatar-walk.gif"
+    args = SimpleNamespace(avatar=str(AVATAR), motion=str(motion_path), out=str(frames), camera="front",
+                           resolution=(size, size), format="png", animation=None, latents=None, groups=None,
+                           threads=0, stiffness=1.0, damping=1.0, pose_response=1.0)
+    result = render_command(args, progress=lambda line: print(f"\rrender   {line}", end="", flush=True))
+    print()
+    paths = sorted(frames.glob("frame_*.png"))
+    write_animation(paths[::2], str(gif), 15.0, result["trained"])  # every other frame keeps the GIF small
+    strip = out / "avatar-strip.png"
+    _avatar_strip(strip, paths, result["trained"])
+    print(f"avatar   {frames} ({len(paths)} frames), {gif}, {strip}")
+    return {"avatar_frames": str(frames), "avatar_gif": str(gif), "avatar_strip": str(strip)}
+
+
+def _avatar_strip(path: Path, frames: list, trained: bool, count: int = 6) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from PIL import Image
+
+    picks = np.linspace(0, len(frames) - 1, count).round().astype(int)
+    fig, axes = plt.subplots(1, count, figsize=(2.0 * count, 2.4), facecolor=(0.16, 0.16, 0.18))
+    for ax, k in zip(axes, picks):
+        with Image.open(frames[k]) as im:
+            ax.imshow(np.asarray(im.convert("RGBA")))
+        ax.set_facecolor((0.16, 0.16, 0.18))
+        ax.set_title(f"frame {k}", color="white", fontsize=8)
+        ax.axis("off")
+    title = "Drape's Gaussian avatar walking, its skirt driven by the latent dynamics"
+    fig.suptitle(title if trained else title + " (UNTRAINED avatar)", color="white" if trained else "tomato", fontsize=9)
+    fig.savefig(path, dpi=100, facecolor=fig.get_facecolor())
+    plt.close(fig)
 
 
 def _blender_scene(out: Path, model_path: str, motion_path: Path, trained: bool, gains: dict) -> dict:

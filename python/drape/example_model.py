@@ -83,3 +83,70 @@ def make_trained_example(path: os.PathLike | str, workdir: os.PathLike | str, ch
                 f"procedural motions; see docs/dynamics-evaluation.md for real mocap",
            rig=data.rig, latents=data.space)
     return held_out
+
+
+AVATAR_MOTIONS = ("spin_stop", "circle_walk")   # the shipped avatar trains on these
+HELD_OUT_MOTIONS = ("walk_turn_stop",)          # and is evaluated on this one as well
+AVATAR_ITERATIONS = 2000
+# walk_turn_stop walks 4 m: its ring stands wider so that no camera is inside the performance.
+RING_RADIUS = {"walk_turn_stop": 6.5}
+
+
+def avatar_captures(workdir: os.PathLike | str, character: os.PathLike | str, motions, progress=print) -> list:
+    """Captures of Drape's character with the `avatar` preset (made once, kept in workdir)."""
+    import shutil
+    from pathlib import Path
+
+    from .studio.capture import capture
+    from .studio.presets import settings
+
+    folders = []
+    for motion in motions:
+        folder = Path(workdir) / motion
+        if not (folder / "meta.json").exists():
+            shutil.rmtree(folder, ignore_errors=True)
+            progress(f"capturing {motion} (avatar preset)")
+            overrides = {"ring_radius": RING_RADIUS[motion]} if motion in RING_RADIUS else {}
+            capture(folder, settings("avatar", **overrides), motion=motion, character=character,
+                    progress=lambda _: None)
+        folders.append(folder)
+    return folders
+
+
+def make_avatar_example(path: os.PathLike | str, workdir: os.PathLike | str, character: os.PathLike | str,
+                        iterations: int = AVATAR_ITERATIONS, progress=print) -> dict:
+    """The shipped Gaussian avatar: Drape's character captured in its skirt (avatar preset), the
+    latent dynamics and then the avatar (small decoder config) trained on those captures."""
+    from .training import avatar as training
+
+    folders = avatar_captures(workdir, character, AVATAR_MOTIONS, progress)
+    return training.train_avatar_file(
+        [str(f) for f in folders], os.fspath(path), config="small", schedule=training.Schedule(iterations=iterations),
+        checkpoint=os.path.join(os.fspath(workdir), "avatar.ckpt"), command=f"python3 -m drape example-model --avatar --out {os.fspath(path)}", progress=progress)
+
+
+def evaluate_avatar_example(report: os.PathLike | str, avatar: os.PathLike | str, workdir: os.PathLike | str,
+                            character: os.PathLike | str, progress=print) -> dict:
+    """docs/avatar-evaluation.md: the pose-only baseline trained on the avatar's captures as long
+    as the avatar was, then both evaluated on every capture (the held-out motion included)."""
+    import json
+    from pathlib import Path
+
+    from .evaluation import avatar as evaluation
+    from .training import avatar as training
+
+    folders = [str(f) for f in avatar_captures(workdir, character, AVATAR_MOTIONS + HELD_OUT_MOTIONS, progress)]
+    baseline = Path(workdir) / "pose-only-baseline.glb"
+    if not baseline.exists():
+        progress("training the pose-only baseline")
+        training.train_avatar_file(folders[: len(AVATAR_MOTIONS)], str(baseline), config="small",
+                                   schedule=training.Schedule(iterations=AVATAR_ITERATIONS, pose_only=True),
+                                   dynamics=os.fspath(avatar), checkpoint=str(baseline) + ".ckpt", progress=progress)
+    results, pictures = evaluation.evaluate(os.fspath(avatar), folders, str(baseline), progress=progress)
+    report = Path(report)
+    strip = Path("images") / (report.stem + "-strip.png")
+    (report.parent / "images").mkdir(parents=True, exist_ok=True)
+    evaluation.strip(pictures, str(report.parent / strip))
+    report.write_text(evaluation.markdown(results, "make avatar-evaluation", str(strip)))
+    report.with_suffix(".json").write_text(json.dumps(results, indent=1))
+    return results

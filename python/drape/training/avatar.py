@@ -70,7 +70,7 @@ class AvatarData:
             cap = self.captures[capture]
             self._images[key] = (cap.image(camera, frame), cap.mask(camera, frame))
         rgb, mask = self._images[key]
-        return torch.from_numpy(rgb).float() / 255.0, torch.from_numpy(mask).float()
+        return torch.tensor(rgb, dtype=torch.float32) / 255.0, torch.tensor(mask, dtype=torch.float32)
 
 
 def prepare(data: TrainingData) -> AvatarData:
@@ -132,6 +132,10 @@ def _optimizer(model: GaussianAvatar, rates: dict):
     return torch.optim.Adam(groups)
 
 
+class Diverged(Exception):
+    """The Gaussians left float range (train() reports it with the iteration)."""
+
+
 def view_loss(model, data: AvatarData, capture: int, frame: int, camera, schedule: Schedule):
     """The loss of one frame seen by one camera, and the rendered image with its target."""
     z = torch.from_numpy(data.latents[capture][frame][None])
@@ -140,6 +144,8 @@ def view_loss(model, data: AvatarData, capture: int, frame: int, camera, schedul
     g = model(torch.from_numpy(data.pose_inputs[capture][frame][None]), z,
               torch.from_numpy(data.joint_rotations[capture][frame][None]),
               torch.from_numpy(data.joint_positions[capture][frame][None]))
+    if not all(bool(torch.isfinite(t).all()) for t in g):
+        raise Diverged()
     rgb, alpha, _ = render(*(t[0] for t in g), camera)
     target, mask = data.target(capture, frame, camera)
     loss = (schedule.l1 * (rgb - target).abs().mean() + schedule.ssim * (1 - ssim(rgb, target)) +
@@ -181,7 +187,11 @@ def train(data: AvatarData, config: DecoderConfig, schedule: Schedule = Schedule
         total, scores = 0.0, []
         for k in rng.choice(len(views), size=schedule.views_per_step, replace=len(views) < schedule.views_per_step):
             c, f, cam = views[k]
-            loss, rgb, target = view_loss(model, data, c, f, cam, schedule)
+            try:
+                loss, rgb, target = view_loss(model, data, c, f, cam, schedule)
+            except Diverged:
+                total = float("nan")
+                break
             (loss / schedule.views_per_step).backward()
             total += float(loss.detach()) / schedule.views_per_step
             scores.append(psnr(rgb, target))

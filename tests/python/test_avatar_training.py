@@ -1,0 +1,129 @@
+"""Training the Gaussian avatar on a tiny capture and rendering it from the command line: the
+mechanics (gradients that fit, checkpoints, the file, the commands and their errors), not the
+quality (docs/avatar-evaluation.md measures that)."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from drape import _core, procedural, write_bvh
+from drape.avatar import load
+from drape.training import avatar as training
+from drape.training import dynamics as dynamics_training
+
+
+def drape(*args, timeout=900):
+    return subprocess.run([sys.executable, "-m", "drape", *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def capture(tmp_path_factory):
+    out = tmp_path_factory.mktemp("avatar") / "capture"
+    r = drape("capture", "--preset", "tiny", "--cameras", "2", "--resolution", "64", "--out", out,
+              timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return out
+
+
+@pytest.fixture(scope="module")
+def data(capture):
+    return training.prepare(dynamics_training.load_training_data([capture]))
+
+
+@pytest.fixture(scope="module")
+def trained(capture, tmp_path_factory):
+    out = tmp_path_factory.mktemp("trained") / "avatar.glb"
+    r = drape("train-avatar", capture, "--out", out, "--config", "tiny", "--iterations", "30",
+              "--dynamics-iterations", "20")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "ETA" in r.stdout and "wrote" in r.stdout
+    return out
+
+
+def test_overfitting_one_view_reaches_a_high_psnr(data):
+    """Gradients through the renderer, skinning and the decoder must be right for this to fit."""
+    torch.manual_seed(0)
+    config = training.decoder_config("tiny", len(data.rig.joint_names), data.latents[0].shape[1])
+    model = training.init_avatar(config, data.rig)
+    opt = training._optimizer(model, {k: 3 * v for k, v in training.DEFAULT_RATES.items()})
+    camera = data.captures[0].training_cameras[0]
+    schedule = training.Schedule()
+    scores = []
+    for it in range(250):
+        opt.zero_grad()
+        loss, rgb, target = training.view_loss(model, data, 0, 5, camera, schedule)
+        loss.backward()
+        opt.step()
+        if it in (0, 249):
+            scores.append(training.psnr(rgb, target, data.target(0, 5, camera)[1]))
+    assert scores[1] > scores[0] + 6 and scores[1] > 24, scores
+
+
+def test_train_avatar_writes_a_trained_file_that_renders(trained, tmp_path):
+    avatar = load(trained)
+    assert avatar.trained and avatar.gaussian_model.trained and avatar.dynamics is not None
+    assert avatar.latents is not None
+    info = drape("info", trained)
+    assert info.returncode == 0 and "gaussians" in info.stdout and "UNTRAINED" not in info.stdout
+    motion = tmp_path / "walk.bvh"
+    write_bvh(motion, procedural.walk_turn_stop())
+    frames = tmp_path / "frames"
+    r = drape("render", trained, motion, "--out", frames, "--resolution", "48x40", "--camera", "orbit",
+              "--animation", tmp_path / "walk.gif")
+    assert r.returncode == 0, r.stderr
+    pngs = sorted(frames.glob("frame_*.png"))
+    assert len(pngs) == 391 and (tmp_path / "walk.gif").stat().st_size > 0
+    from PIL import Image
+    with Image.open(pngs[100]) as im:
+        assert im.size == (48, 40) and np.asarray(im)[..., 3].max() > 0  # the avatar is in view
+
+
+def test_render_takes_baked_latents_and_a_camera_file(trained, capture, tmp_path):
+    motion = tmp_path / "spin.bvh"
+    write_bvh(motion, procedural.spin_stop())
+    latent_dim = json.loads(load(trained).gaussian_model.config_json)["latent_dim"]
+    z = np.zeros((400, latent_dim), np.float32)
+    np.savez(tmp_path / "bake.npz", z=z)
+    r = drape("render", trained, motion, "--out", tmp_path / "f", "--latents", tmp_path / "bake.npz", "--camera",
+              capture / "cameras.json", "--format", "exr")
+    assert r.returncode == 0, r.stderr
+    assert len(list((tmp_path / "f").glob("*.exr"))) == 331
+
+
+def test_render_errors_are_one_line(trained, example_path, tmp_path):
+    motion = tmp_path / "walk.bvh"
+    write_bvh(motion, procedural.walk_turn_stop())
+    (tmp_path / "cam.json").write_text('{"K": [[1, 0], [0, 1]]}')
+    np.save(tmp_path / "short.npy", np.zeros((3, 7), np.float32))
+    cases = [
+        ((example_path, motion, "--out", tmp_path / "o"), "no Gaussian avatar"),
+        ((trained, motion, "--out", tmp_path / "o", "--camera", tmp_path / "cam.json"), "camera needs K"),
+        ((trained, motion, "--out", tmp_path / "o", "--latents", tmp_path / "short.npy"), "latents must be"),
+        ((trained, motion, "--out", tmp_path / "o", "--animation", tmp_path / "a.avi"), ".gif or an .mp4"),
+    ]
+    for args, message in cases:
+        r = drape("render", *args)
+        assert r.returncode == 1 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    r = drape("render", trained, motion, "--out", tmp_path / "o", "--resolution", "big")
+    assert r.returncode == 2
+
+
+def test_training_resumes_from_its_checkpoint_and_stops_when_it_diverges(data, tmp_path):
+    config = training.decoder_config("tiny", len(data.rig.joint_names), data.latents[0].shape[1])
+    ckpt = str(tmp_path / "a.ckpt")
+    lines = []
+    training.train(data, config, training.Schedule(iterations=4, views_per_step=1), progress=lines.append,
+                   checkpoint=ckpt, checkpoint_every=2)
+    model, history = training.train(data, config, training.Schedule(iterations=6, views_per_step=1),
+                                    progress=lines.append, checkpoint=ckpt, resume=True)
+    assert any("resuming" in l and "iteration 4" in l for l in lines) and len(history) == 2
+    other = training.decoder_config("small", len(data.rig.joint_names), data.latents[0].shape[1])
+    with pytest.raises(_core.DrapeError, match="another decoder config"):
+        training.train(data, other, training.Schedule(iterations=6), checkpoint=ckpt, resume=True)
+    wild = training.Schedule(iterations=80, views_per_step=1, rates={k: v * 1e5 for k, v in training.DEFAULT_RATES.items()})
+    with pytest.raises(_core.DrapeError, match="diverged"):
+        training.train(data, config, wild, progress=lambda _: None)
