@@ -142,7 +142,7 @@ def evaluate_avatar_example(report: os.PathLike | str, avatar: os.PathLike | str
         training.train_avatar_file(folders[: len(AVATAR_MOTIONS)], str(baseline), config="small",
                                    schedule=training.Schedule(iterations=AVATAR_ITERATIONS, pose_only=True),
                                    dynamics=os.fspath(avatar), checkpoint=str(baseline) + ".ckpt", progress=progress)
-    results, pictures = evaluation.evaluate(os.fspath(avatar), folders, str(baseline), progress=progress)
+    results, pictures = evaluation.evaluate(os.fspath(avatar), folders, str(baseline), stride=6, progress=progress)
     report = Path(report)
     strip = Path("images") / (report.stem + "-strip.png")
     (report.parent / "images").mkdir(parents=True, exist_ok=True)

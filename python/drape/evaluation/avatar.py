@@ -165,7 +165,7 @@ def markdown(results: dict, command: str, strip_path: str) -> str:
              f"Avatar `{results['avatar']}`; pose-only baseline `{results['baseline'] or 'none'}`. Every figure comes "
              "from that command (python/drape/evaluation/avatar.py). PSNR (dB) and SSIM over the character's mask "
              "and over the garment's region (the simulated skirt's triangles projected into the camera, within the "
-             "mask), every third frame. The avatar trained on: " + results["captures"][0]["trained_on"] + ".", ""]
+             f"mask), every {results['captures'][0]['stride']}th frame. The avatar trained on: " + results["captures"][0]["trained_on"] + ".", ""]
     for r in results["captures"]:
         lines += [f"## {r['capture']}", ""]
         for group, per in r["figures"].items():
