@@ -11,18 +11,9 @@ import torch
 from . import _core, procedural
 from .models.dynamics import LatentDynamics
 from .motion import pose_features
+from .timing import best_time as _best_time
 
 THREADS = 2
-
-
-def _best_time(fn, repeats: int) -> float:
-    fn()  # warm-up
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return best
 
 
 def _features(frames: int) -> np.ndarray:

@@ -18,18 +18,10 @@ import time
 
 import numpy as np
 
+from .timing import best_time as _best
+
 THREADS = 2
 JOINTS = 21  # Drape's default skeleton
-
-
-def _best(fn, repeats: int) -> float:
-    fn()
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return best
 
 
 def _peak_rss_mb() -> float:

@@ -91,6 +91,16 @@ def test_bench_prints_json():
     assert result["ratio"]["batch_16"]["cpp_over_best_pytorch"] > 0
 
 
+def test_bench_decoder_prints_json():
+    import json
+    from conftest import ROOT
+    r = drape_cli("bench", "decoder", "--quick", "--avatar", ROOT / "examples" / "drape-avatar.glb")
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout)
+    assert result["gemm_peak"]["gflops"] > 0 and result["small"]["core"]["seconds"] > 0
+    assert result["small"]["speedup_over_best_pytorch"] > 0 and result["frame"]["frame_s"] > 0
+
+
 def test_demo_writes_latents_a_plot_and_a_baked_blend(tmp_path, example_path):
     from conftest import ROOT
     if not (ROOT / "build" / "drape-blender.zip").exists():
