@@ -224,10 +224,6 @@ class AvatarDecoder(nn.Module):
         return self.head(f)
 
 
-def parameter_count(module: nn.Module) -> int:
-    return sum(p.numel() for p in module.parameters())
-
-
 def folded_state(module: nn.Module) -> dict:
     """The module's tensors as inference reads them, named as its parameters: weight
     normalization folded into plain weights (`name.weight`), all float32 numpy arrays."""
