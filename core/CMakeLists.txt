@@ -15,6 +15,7 @@ add_library(drape_core STATIC
   src/avatar/skinning.cpp
   src/avatar/pose_input.cpp
   src/avatar/model.cpp
+  src/common/parallel.cpp
   src/avatar/nn.cpp
   src/avatar/decoder.cpp
   src/avatar/gaussian_avatar.cpp

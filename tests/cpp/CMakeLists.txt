@@ -12,6 +12,7 @@ add_executable(drape_tests
   test_image.cpp
   test_avatar_anchors.cpp
   test_avatar_nn.cpp
+  test_parallel.cpp
 )
 target_link_libraries(drape_tests PRIVATE drape_core GTest::gtest_main)
 # Internal headers of the core, for tests of its inner stages.

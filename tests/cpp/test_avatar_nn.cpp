@@ -72,13 +72,16 @@ TEST(AvatarNn, AttentionEqualsPerHeadSoftmax) {
     }
 }
 
-TEST(AvatarNn, ConvolutionEqualsDirectLoopsWithZeroPadding) {
+// Odd sizes: the last Winograd tiles hang over the map's edge.
+TEST(AvatarNn, ConvolutionEqualsDirectLoopsWithZeroPaddingForEachAlgorithm) {
   const int H = 9, W = 11, in = 5, out = 4;
   const Matrix x = random_matrix(long(H) * W, in, 10);
   const std::vector<float> weight = random_values(std::size_t(out) * in * 9, 11), bias = random_values(out, 12);
   const Conv c = pack_conv(weight, bias, in, out, 3);
-  for (int threads : {1, 2}) {
-    const Matrix y = conv(x, H, W, c, threads);
+  for (const auto [algorithm, threads] : {std::pair{ConvAlgorithm::im2col, 1}, std::pair{ConvAlgorithm::im2col, 2},
+                                          std::pair{ConvAlgorithm::winograd, 1}, std::pair{ConvAlgorithm::winograd, 2}}) {
+    SCOPED_TRACE(algorithm == ConvAlgorithm::winograd ? "winograd" : "im2col");
+    const Matrix y = conv(x, H, W, c, threads, algorithm);
     for (int py = 0; py < H; ++py)
       for (int px = 0; px < W; ++px)
         for (int o = 0; o < out; ++o) {
@@ -95,11 +98,25 @@ TEST(AvatarNn, ConvolutionEqualsDirectLoopsWithZeroPadding) {
   }
 }
 
+// Many channels and several chunks of tiles: the two algorithms agree to float rounding, and
+// Winograd's results do not depend on the thread count.
+TEST(AvatarNn, WinogradMatchesIm2colOnWideMapsAndIsThreadCountIndependent) {
+  const int H = 40, W = 38, in = 96, out = 72;
+  const Matrix x = random_matrix(long(H) * W, in, 13);
+  const std::vector<float> weight = random_values(std::size_t(out) * in * 9, 14), bias = random_values(out, 15);
+  const Conv c = pack_conv(weight, bias, in, out, 3);
+  const Matrix reference = conv(x, H, W, c, 1, ConvAlgorithm::im2col);
+  const Matrix one = conv(x, H, W, c, 1, ConvAlgorithm::winograd), three = conv(x, H, W, c, 3, ConvAlgorithm::winograd);
+  EXPECT_LT((one - reference).cwiseAbs().maxCoeff(), 1e-5f * reference.cwiseAbs().maxCoeff());
+  EXPECT_TRUE(one == three);
+  EXPECT_TRUE(conv(x, H, W, c, 2) == one) << "automatic picks Winograd for 3 x 3";
+}
+
 TEST(AvatarNn, BilinearUpsamplingUsesHalfPixelCentresAndClampedEdges) {
   // One channel, 2 x 3: values 0..5 row-major.
   Matrix x(6, 1);
   for (int i = 0; i < 6; ++i) x(i, 0) = float(i);
-  const Matrix y = upsample2x(x, 2, 3);
+  const Matrix y = upsample2x(x, 2, 3, 2);
   ASSERT_EQ(y.rows(), 24);
   // Output (0, 0) samples (-0.25, -0.25), clamped to the corner; output (1, 1) samples (0.25, 0.25).
   EXPECT_FLOAT_EQ(y(0, 0), 0.0f);

@@ -131,7 +131,7 @@ DecoderStages AvatarDecoder::run(std::span<const float> pose_input, std::span<co
 
   int size = c.output_size;
   for (std::size_t b = 0; b < c.upsample_channels.size(); ++b) {
-    const nn::Matrix u = nn::upsample2x(f, size, size);
+    const nn::Matrix u = nn::upsample2x(f, size, size, threads);
     size *= 2;
     nn::Matrix y = nn::conv(u, size, size, convs_[3 * b], threads);
     nn::leaky_relu({y.data(), std::size_t(y.size())}, kLeakySlope);

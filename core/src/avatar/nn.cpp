@@ -2,16 +2,20 @@
 
 #include <cblas.h>
 
+#include <unsupported/Eigen/SpecialFunctions>
+
 #include <algorithm>
 #include <cmath>
 #include <mutex>
+#include <stdexcept>
+#include <vector>
 
-#include "../render/parallel.hpp"
+#include "../common/parallel.hpp"
 
 namespace drape::nn {
 namespace {
 
-constexpr long kRowBlock = 64;  // rows of an attention task
+constexpr long kRowBlock = 256;  // rows of an attention task
 // Rows (or, for few rows, columns) of a linear layer's product per task: fixed, so the same
 // products are computed whatever the thread count, and large, so packing the weights for
 // each is a small part of its work.
@@ -44,14 +48,14 @@ Matrix linear(const Matrix& x, const LinearView& layer, int threads) {
   const Eigen::Map<const Eigen::RowVectorXf> bias(layer.bias.data(), out);
   if (n >= 64) {
     const long share = n <= 2 * kLinearRows ? (n + 1) / 2 : kLinearRows;
-    splat::parallel_for(std::size_t(blocks_of(n, share)), threads, [&](std::size_t b, int) {
+    parallel_for(std::size_t(blocks_of(n, share)), threads, [&](std::size_t b, int) {
       const long r0 = long(b) * share, rows = std::min(share, n - r0);
       y.middleRows(r0, rows).rowwise() = bias;
       gemm_nt(rows, out, in, x.row(r0).data(), in, layer.weight.data(), in, y.row(r0).data(), out, 1.0f);
     });
   } else {  // few rows (a single vector): split the outputs instead
     const long block = kLinearColumns;
-    splat::parallel_for(std::size_t(blocks_of(out, block)), threads, [&](std::size_t b, int) {
+    parallel_for(std::size_t(blocks_of(out, block)), threads, [&](std::size_t b, int) {
       const long c0 = long(b) * block, cols = std::min(block, out - c0);
       y.middleCols(c0, cols).rowwise() = bias.segment(c0, cols);
       gemm_nt(n, cols, in, x.data(), in, layer.weight.row(c0).data(), in, y.data() + c0, out, 1.0f);
@@ -79,7 +83,7 @@ Matrix attention(const Matrix& q, const Matrix& k, const Matrix& v, int heads, i
   const float scale = 1.0f / std::sqrt(float(dh));
   Matrix o(m, d);
   const long row_blocks = blocks_of(m, kRowBlock);
-  splat::parallel_for(std::size_t(heads * row_blocks), threads, [&](std::size_t task, int) {
+  parallel_for(std::size_t(heads * row_blocks), threads, [&](std::size_t task, int) {
     const long h = long(task) / row_blocks, r0 = long(task) % row_blocks * kRowBlock, rows = std::min(kRowBlock, m - r0);
     Matrix s(rows, n);
     gemm_nt(rows, n, dh, q.data() + r0 * d + h * dh, d, k.data() + h * dh, d, s.data(), n);
@@ -94,8 +98,9 @@ Matrix attention(const Matrix& q, const Matrix& k, const Matrix& v, int heads, i
 }
 
 void gelu(Matrix& x) {
-  float* p = x.data();
-  for (long i = 0; i < x.size(); ++i) p[i] = 0.5f * p[i] * (1.0f + std::erf(p[i] * 0.70710678118654752f));
+  auto a = x.array();
+  // Eigen's vectorized erf: a rational fit within a few ulp of erf in float.
+  a = 0.5f * a * (1.0f + (a * 0.70710678118654752f).erf());
 }
 
 void leaky_relu(std::span<float> x, float slope) {
@@ -103,25 +108,42 @@ void leaky_relu(std::span<float> x, float slope) {
 }
 
 Conv pack_conv(std::span<const float> weight, std::span<const float> bias, int in, int out, int kernel) {
-  Conv c{in, out, kernel, Matrix(out, long(kernel) * kernel * in), bias};
+  Conv c{in, out, kernel, Matrix(out, long(kernel) * kernel * in), bias, {}};
+  const auto w = [&](int o, int i, int ky, int kx) {
+    return weight[((std::size_t(o) * in + i) * kernel + ky) * kernel + kx];
+  };
   for (int o = 0; o < out; ++o)
     for (int i = 0; i < in; ++i)
       for (int ky = 0; ky < kernel; ++ky)
-        for (int kx = 0; kx < kernel; ++kx)
-          c.weight(o, (long(ky) * kernel + kx) * in + i) = weight[((std::size_t(o) * in + i) * kernel + ky) * kernel + kx];
+        for (int kx = 0; kx < kernel; ++kx) c.weight(o, (long(ky) * kernel + kx) * in + i) = w(o, i, ky, kx);
+  if (kernel == 3) {
+    // U = G g G^T, G = [1 0 0; 1/2 1/2 1/2; 1/2 -1/2 1/2; 0 0 1]; tap (a, b) in block 4 a + b.
+    static constexpr float G[4][3] = {{1, 0, 0}, {0.5f, 0.5f, 0.5f}, {0.5f, -0.5f, 0.5f}, {0, 0, 1}};
+    c.winograd.resize(16L * out, in);
+    for (int o = 0; o < out; ++o)
+      for (int i = 0; i < in; ++i) {
+        float gg[4][3];  // G g
+        for (int a = 0; a < 4; ++a)
+          for (int kx = 0; kx < 3; ++kx)
+            gg[a][kx] = G[a][0] * w(o, i, 0, kx) + G[a][1] * w(o, i, 1, kx) + G[a][2] * w(o, i, 2, kx);
+        for (int a = 0; a < 4; ++a)
+          for (int b = 0; b < 4; ++b)
+            c.winograd(long(4 * a + b) * out + o, i) = gg[a][0] * G[b][0] + gg[a][1] * G[b][1] + gg[a][2] * G[b][2];
+      }
+  }
   return c;
 }
 
-Matrix conv(const Matrix& x, int height, int width, const Conv& c, int threads) {
-  const long pixels = long(height) * width, patch = c.weight.cols();
-  const ConstMap weight(c.weight.data(), c.weight.rows(), c.weight.cols());
-  if (c.kernel == 1) return linear(x, {weight, c.bias}, threads);
-  Matrix y(pixels, c.out);
+namespace {
+
+Matrix conv_im2col(const Matrix& x, int height, int width, const Conv& c, int threads) {
+  const long patch = c.weight.cols();
+  Matrix y(long(height) * width, c.out);
   const Eigen::Map<const Eigen::RowVectorXf> bias(c.bias.data(), c.out);
   // Rows of the image in strips, each gathered into a patch matrix of bounded size.
   const long strip = std::clamp<long>((1L << 22) / std::max(1L, patch * width), 1, height);
   const int half = c.kernel / 2;
-  splat::parallel_for(std::size_t(blocks_of(height, strip)), threads, [&](std::size_t b, int) {
+  parallel_for(std::size_t(blocks_of(height, strip)), threads, [&](std::size_t b, int) {
     const long y0 = long(b) * strip, rows = std::min<long>(strip, height - y0);
     Matrix patches = Matrix::Zero(rows * width, patch);
     for (long yy = 0; yy < rows; ++yy)
@@ -144,7 +166,129 @@ Matrix conv(const Matrix& x, int height, int width, const Conv& c, int threads) 
   return y;
 }
 
-Matrix upsample2x(const Matrix& x, int height, int width) {
+// Winograd's transforms on `lanes` (at most L) channels from `c0`: in blocks of L with a
+// constant trip count, so the compiler turns each line into vector instructions.
+constexpr int kLanes = 8;
+
+template <int L>
+void input_transform(const float* const (&d)[4][4], float* const (&dst)[16], long c0, int lanes) {
+  float e[4][4][L];
+  for (int b = 0; b < 4; ++b)
+    for (int l = 0; l < L; ++l) {
+      const long c = c0 + std::min(l, lanes - 1);
+      e[0][b][l] = d[0][b][c] - d[2][b][c];
+      e[1][b][l] = d[1][b][c] + d[2][b][c];
+      e[2][b][l] = d[2][b][c] - d[1][b][c];
+      e[3][b][l] = d[1][b][c] - d[3][b][c];
+    }
+  for (int a = 0; a < 4; ++a) {
+    float out[4][L];
+    for (int l = 0; l < L; ++l) {
+      out[0][l] = e[a][0][l] - e[a][2][l];
+      out[1][l] = e[a][1][l] + e[a][2][l];
+      out[2][l] = e[a][2][l] - e[a][1][l];
+      out[3][l] = e[a][1][l] - e[a][3][l];
+    }
+    for (int b = 0; b < 4; ++b) std::copy_n(out[b], lanes, dst[4 * a + b] + c0);
+  }
+}
+
+template <int L>
+void output_transform(const float* const (&s)[16], float* const (&dst)[2][2], const float* bias, long o0, int lanes) {
+  float u[2][4][L];
+  for (int b = 0; b < 4; ++b)
+    for (int l = 0; l < L; ++l) {
+      const long o = o0 + std::min(l, lanes - 1);
+      u[0][b][l] = s[b][o] + s[4 + b][o] + s[8 + b][o];
+      u[1][b][l] = s[4 + b][o] - s[8 + b][o] - s[12 + b][o];
+    }
+  for (int a = 0; a < 2; ++a) {
+    float y[2][L];
+    for (int l = 0; l < L; ++l) {
+      const float bl = bias[o0 + std::min(l, lanes - 1)];
+      y[0][l] = u[a][0][l] + u[a][1][l] + u[a][2][l] + bl;
+      y[1][l] = u[a][1][l] - u[a][2][l] - u[a][3][l] + bl;
+    }
+    for (int b = 0; b < 2; ++b)
+      if (dst[a][b]) std::copy_n(y[b], lanes, dst[a][b] + o0);
+  }
+}
+
+// Winograd F(2x2, 3x3) (Lavin and Gray 2016): each 2 x 2 block of outputs from the 4 x 4 input
+// tile around it, Y = A^T [U (.) (B^T d B)] A, with the 16 elementwise products over channels
+// done as 16 matrix products per chunk of tiles. Chunks have a fixed size, so the products,
+// and the results, are the same for any thread count.
+Matrix conv_winograd(const Matrix& x, int height, int width, const Conv& c, int threads) {
+  const long in = c.in, out = c.out, tiles_x = (width + 1) / 2, tiles_y = (height + 1) / 2, total = tiles_x * tiles_y;
+  // Tiles per chunk: its transformed tiles (16 x tiles x channels) about 16 MB at most, so they
+  // stay in the last-level cache between the three passes, and at least 128 for the products.
+  const long chunk = std::min(total, std::clamp<long>((1L << 18) / std::max(in, out), 128, 4096));
+  constexpr long kTilesPerTask = 32;
+  // Scratch kept by the calling thread from call to call: fresh buffers of this size cost page
+  // faults that took as long as the transforms.
+  thread_local std::vector<float> scratch;
+  scratch.resize(std::max(scratch.size(), std::size_t(16 * chunk * (in + out))));
+  Eigen::Map<Matrix> v(scratch.data(), 16 * chunk, in), m(scratch.data() + 16 * chunk * in, 16 * chunk, out);
+  Matrix y(long(height) * width, out);
+  const std::vector<float> zeros(std::size_t(in), 0.0f);
+  for (long first = 0; first < total; first += chunk) {
+    const long tiles = std::min(chunk, total - first);
+    // V = B^T d B per tile and channel, B^T = [1 0 -1 0; 0 1 1 0; 0 -1 1 0; 0 1 0 -1].
+    parallel_for(std::size_t(blocks_of(tiles, kTilesPerTask)), threads, [&](std::size_t task, int) {
+      const long t0 = long(task) * kTilesPerTask;
+      for (long t = t0; t < std::min(tiles, t0 + kTilesPerTask); ++t) {
+        const long ty = (first + t) / tiles_x, tx = (first + t) % tiles_x;
+        const float* d[4][4];
+        for (int a = 0; a < 4; ++a)
+          for (int b = 0; b < 4; ++b) {
+            const long sy = 2 * ty - 1 + a, sx = 2 * tx - 1 + b;
+            d[a][b] = sy >= 0 && sy < height && sx >= 0 && sx < width ? x.row(sy * width + sx).data() : zeros.data();
+          }
+        float* dst[16];
+        for (int k = 0; k < 16; ++k) dst[k] = v.row(k * chunk + t).data();
+        long ch = 0;
+        for (; ch + kLanes <= in; ch += kLanes) input_transform<kLanes>(d, dst, ch, kLanes);
+        if (ch < in) input_transform<kLanes>(d, dst, ch, int(in - ch));
+      }
+    });
+    parallel_for(16, threads, [&](std::size_t k, int) {
+      gemm_nt(tiles, out, in, v.row(long(k) * chunk).data(), in, c.winograd.row(long(k) * out).data(), in,
+              m.row(long(k) * chunk).data(), out);
+    });
+    // Y = A^T M A + bias, A^T = [1 1 1 0; 0 1 -1 -1]; outputs past the map's edge are dropped.
+    parallel_for(std::size_t(blocks_of(tiles, kTilesPerTask)), threads, [&](std::size_t task, int) {
+      const long t0 = long(task) * kTilesPerTask;
+      for (long t = t0; t < std::min(tiles, t0 + kTilesPerTask); ++t) {
+        const long py = 2 * ((first + t) / tiles_x), px = 2 * ((first + t) % tiles_x);
+        const float* s[16];
+        for (int k = 0; k < 16; ++k) s[k] = m.row(k * chunk + t).data();
+        float* dst[2][2];
+        for (int a = 0; a < 2; ++a)
+          for (int b = 0; b < 2; ++b)
+            dst[a][b] = py + a < height && px + b < width ? y.row((py + a) * width + px + b).data() : nullptr;
+        long o = 0;
+        for (; o + kLanes <= out; o += kLanes) output_transform<kLanes>(s, dst, c.bias.data(), o, kLanes);
+        if (o < out) output_transform<kLanes>(s, dst, c.bias.data(), o, int(out - o));
+      }
+    });
+  }
+  return y;
+}
+
+}  // namespace
+
+Matrix conv(const Matrix& x, int height, int width, const Conv& c, int threads, ConvAlgorithm algorithm) {
+  if (c.kernel == 1) return linear(x, {ConstMap(c.weight.data(), c.weight.rows(), c.weight.cols()), c.bias}, threads);
+  if (algorithm == ConvAlgorithm::automatic)
+    algorithm = c.kernel == 3 ? ConvAlgorithm::winograd : ConvAlgorithm::im2col;
+  if (algorithm == ConvAlgorithm::winograd) {
+    if (c.kernel != 3) throw std::invalid_argument("Winograd convolution needs a 3 x 3 kernel");
+    return conv_winograd(x, height, width, c, threads);
+  }
+  return conv_im2col(x, height, width, c, threads);
+}
+
+Matrix upsample2x(const Matrix& x, int height, int width, int threads) {
   const long channels = x.cols();
   Matrix y(4L * height * width, channels);
   // Output o samples the input at (o + 0.5) / 2 - 0.5, clamped below at 0 as torch does.
@@ -154,7 +298,8 @@ Matrix upsample2x(const Matrix& x, int height, int width) {
     i1 = std::min<long>(i0 + 1, size - 1);
     t = s - float(i0);
   };
-  for (long oy = 0; oy < 2L * height; ++oy) {
+  parallel_for(std::size_t(2L * height), threads, [&](std::size_t row, int) {
+    const long oy = long(row);
     long y0, y1;
     float ty;
     source(oy, height, y0, y1, ty);
@@ -165,7 +310,7 @@ Matrix upsample2x(const Matrix& x, int height, int width) {
       y.row(oy * 2 * width + ox) = (1 - ty) * ((1 - tx) * x.row(y0 * width + x0) + tx * x.row(y0 * width + x1)) +
                                    ty * ((1 - tx) * x.row(y1 * width + x0) + tx * x.row(y1 * width + x1));
     }
-  }
+  });
   return y;
 }
 

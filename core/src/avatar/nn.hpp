@@ -26,18 +26,27 @@ Matrix attention(const Matrix& q, const Matrix& k, const Matrix& v, int heads, i
 void gelu(Matrix& x);  // exact (erf)
 void leaky_relu(std::span<float> x, float slope);
 
-// A convolution's weight repacked as out x (ky, kx, in), the order patches are gathered in.
+// How a 3 x 3 convolution is computed: im2col (one product over gathered patches) or Winograd
+// F(2x2, 3x3) (16 products over transformed 4 x 4 tiles, 2.25x fewer multiplies). `automatic`
+// takes Winograd for 3 x 3 kernels (about twice as fast at every decoder size measured,
+// benchmarks/decoder_ops.cpp); im2col stays as the plain path the tests hold it to.
+enum class ConvAlgorithm { automatic, im2col, winograd };
+
+// A convolution's weight repacked as out x (ky, kx, in), the order patches are gathered in; for
+// 3 x 3 kernels also the Winograd-transformed weight, 16 blocks of out x in (G g G^T per tap).
 struct Conv {
   int in = 0, out = 0, kernel = 1;
   Matrix weight;
   std::span<const float> bias;
+  Matrix winograd;
 };
 // weight: torch's out x in x k x k.
 Conv pack_conv(std::span<const float> weight, std::span<const float> bias, int in, int out, int kernel);
 
 // HWC maps of `height` x `width` pixels. Zero padding keeps the size.
-Matrix conv(const Matrix& x, int height, int width, const Conv& conv, int threads);
+Matrix conv(const Matrix& x, int height, int width, const Conv& conv, int threads,
+            ConvAlgorithm algorithm = ConvAlgorithm::automatic);
 // Bilinear x2 with half-pixel centres and clamped edges (torch's align_corners=False).
-Matrix upsample2x(const Matrix& x, int height, int width);
+Matrix upsample2x(const Matrix& x, int height, int width, int threads);
 
 }  // namespace drape::nn

@@ -3,6 +3,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "../common/parallel.hpp"
 #include "drape/render/splat.hpp"
 
 namespace drape::splat {
@@ -66,11 +67,4 @@ std::vector<float> rasterize_backward(const Projected& p, const TileBins& bins, 
 void project_backward(const GaussianView& g, const PinholeCamera& camera, bool antialiased, const Projected& p,
                       const std::vector<float>& projected_grads, int threads, GaussianGradients& out);
 
-// Runs fn(i, worker) for i in [0, count) on `threads` threads (dynamic scheduling); rethrows
-// the first exception after every thread has joined.
-template <class Fn>
-void parallel_for(std::size_t count, int threads, Fn&& fn);
-
 }  // namespace drape::splat
-
-#include "parallel.hpp"
