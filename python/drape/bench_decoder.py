@@ -52,14 +52,18 @@ def _model(name: str):
 
 
 def worker_peak() -> dict:
-    """fp32 GEMM rate of PyTorch's BLAS at sizes like the decoder's, the best of them."""
+    """fp32 GEMM rate at sizes like the decoder's, the best of PyTorch's BLAS and NumPy's (their
+    libraries differ, and either may be the faster on a given CPU)."""
     import torch
 
     torch.set_num_threads(THREADS)
     rates = {}
     for m, k, n in ((4096, 1024, 1024), (2048, 2048, 2048), (16384, 1152, 256)):
         a, b = torch.randn(m, k), torch.randn(k, n)
-        rates[f"{m}x{k}x{n}"] = 2 * m * k * n / _best(lambda: torch.mm(a, b), 5) / 1e9
+        flops = 2 * m * k * n
+        rates[f"torch {m}x{k}x{n}"] = flops / _best(lambda: torch.mm(a, b), 5) / 1e9
+        an, bn = a.numpy(), b.numpy()
+        rates[f"numpy {m}x{k}x{n}"] = flops / _best(lambda: an @ bn, 5) / 1e9
     return {"gflops": max(rates.values()), "by_size": rates}
 
 
@@ -136,8 +140,10 @@ def worker_frame(avatar_path: str, repeats: int) -> dict:
 
 
 def _run(*args, timeout=1800) -> dict:
+    # NumPy's OpenBLAS would otherwise take every core of a larger machine for the peak.
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": str(THREADS)}
     r = subprocess.run([sys.executable, "-m", "drape.bench_decoder", *map(str, args)], capture_output=True, text=True,
-                       timeout=timeout)
+                       timeout=timeout, env=env)
     if r.returncode != 0:
         return {"error": (r.stderr or r.stdout).strip()[-500:]}
     return json.loads(r.stdout.strip().splitlines()[-1])

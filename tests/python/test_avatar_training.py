@@ -94,6 +94,21 @@ def test_render_takes_baked_latents_and_a_camera_file(trained, capture, tmp_path
     assert len(list((tmp_path / "f").glob("*.exr"))) == 331
 
 
+def test_evaluate_avatar_writes_the_report_the_figures_and_the_strip(trained, capture, tmp_path):
+    # the trained avatar doubles as the baseline: this is about the command, not the figures
+    r = drape("evaluate-avatar", trained, capture, "--baseline", trained, "--out", tmp_path / "eval.md",
+              "--stride", "60")
+    assert r.returncode == 0, r.stderr[-2000:]
+    report = (tmp_path / "eval.md").read_text()
+    assert "| PSNR body |" in report and report.count("| (iv) pose-only decoder |") >= 1
+    figures = json.loads((tmp_path / "eval.json").read_text())["captures"][0]["figures"]
+    for per in figures.values():
+        for method in per.values():
+            assert set(method) == {"mask", "garment", "body"}
+            assert 5 < method["mask"]["psnr"] < 60
+    assert (tmp_path / "images" / "eval-strip.png").stat().st_size > 10000
+
+
 def test_render_errors_are_one_line(trained, example_path, tmp_path):
     motion = tmp_path / "walk.bvh"
     write_bvh(motion, procedural.walk_turn_stop())

@@ -1,8 +1,9 @@
 """`drape evaluate-avatar`: how well the trained avatar reproduces captures it did not train on.
 
 For every capture and camera group (held-out cameras, never trained on; training cameras),
-PSNR and SSIM over the character's mask and over the garment's region (the simulated skirt's
-triangles projected into the camera), for the avatar's decoder driven by
+PSNR and SSIM over the character's mask, over the garment's region (the simulated skirt's
+triangles projected into the camera) and over the rest of the mask (the body), for the avatar's
+decoder driven by
   (i)   the latents extracted from the capture's frontal view (the upper bound),
   (ii)  the latents its dynamics model rolls out from the pose alone,
   (iii) the static rest latent z_ref,
@@ -98,7 +99,7 @@ def evaluate(avatar_path: str, capture_paths, baseline_path: str | None = None, 
         vs = variants(avatar, baseline, capture, motion)
         frames = list(range(0, capture.frames, stride))
         groups = {"held-out cameras": capture.held_out_cameras, "training cameras": capture.training_cameras}
-        sums = {g: {v.name: {"mask": [], "garment": []} for v in vs} for g in groups}
+        sums = {g: {v.name: {"mask": [], "garment": [], "body": []} for v in vs} for g in groups}
         shown = frames[:: max(1, len(frames) // strip_frames)][:strip_frames]
         strip_camera = (capture.held_out_cameras or capture.training_cameras)[0]
         row = {"capture": str(path), "camera": strip_camera.name, "frames": shown, "images": {}}
@@ -114,6 +115,7 @@ def evaluate(avatar_path: str, capture_paths, baseline_path: str | None = None, 
                         s = ssim_map(rgb, target)
                         sums[group][v.name]["mask"].append(scores(rgb, target, mask, s))
                         sums[group][v.name]["garment"].append(scores(rgb, target, garment, s))
+                        sums[group][v.name]["body"].append(scores(rgb, target, mask & ~garment, s))
                         if cam is strip_camera and f in shown:
                             row["images"].setdefault(v.name, []).append(np.clip(rgb, 0, 1))
                     if cam is strip_camera and f in shown:
@@ -134,7 +136,8 @@ def evaluate(avatar_path: str, capture_paths, baseline_path: str | None = None, 
 
 
 def strip(pictures: list, path: str) -> None:
-    """Rows: ground truth, then each method; columns: the shown frames of each capture."""
+    """Rows: ground truth, each method, then (i)'s error (|difference| x 3, where the light
+    shows what it gets wrong); columns: the shown frames of each capture."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -142,6 +145,10 @@ def strip(pictures: list, path: str) -> None:
 
     rows = ["ground truth", *METHODS]
     rows = [r for r in rows if r in pictures[0]["images"]]
+    error = f"{EXTRACTED.split()[0]} error x3"
+    for p in pictures:
+        p["images"][error] = [np.clip(3 * np.abs(a - b), 0, 1) for a, b in zip(p["images"][EXTRACTED], p["images"]["ground truth"])]
+    rows.append(error)
     cols = [(p, k) for p in pictures for k in range(len(p["frames"]))]
     fig, axes = plt.subplots(len(rows), len(cols), figsize=(1.3 * len(cols), 1.4 * len(rows)), squeeze=False)
     for r, name in enumerate(rows):
@@ -164,17 +171,18 @@ def markdown(results: dict, command: str, strip_path: str) -> str:
     lines = ["# Gaussian avatar evaluation", "", f"Command: `{command}`.", "",
              f"Avatar `{results['avatar']}`; pose-only baseline `{results['baseline'] or 'none'}`. Every figure comes "
              "from that command (python/drape/evaluation/avatar.py). PSNR (dB) and SSIM over the character's mask "
-             "and over the garment's region (the simulated skirt's triangles projected into the camera, within the "
-             f"mask), every {results['captures'][0]['stride']}th frame. The avatar trained on: " + results["captures"][0]["trained_on"] + ".", ""]
+             "and over its two parts: the garment's region (the simulated skirt's triangles projected into the camera, "
+             f"within the mask) and the rest, the body; every {results['captures'][0]['stride']}th frame. The avatar trained on: " + results["captures"][0]["trained_on"] + ".", ""]
     for r in results["captures"]:
         lines += [f"## {r['capture']}", ""]
         for group, per in r["figures"].items():
-            lines += [f"{group}:", "", "| method | PSNR mask | SSIM mask | PSNR garment | SSIM garment |",
-                      "|---|---|---|---|---|"]
+            lines += [f"{group}:", "", "| method | PSNR mask | SSIM mask | PSNR garment | SSIM garment | PSNR body | SSIM body |",
+                      "|---|---|---|---|---|---|---|"]
             for name in results["methods"]:
                 f = per[name]
                 lines.append(f"| {name} | {f['mask']['psnr']:.2f} | {f['mask']['ssim']:.4f} | "
-                             f"{f['garment']['psnr']:.2f} | {f['garment']['ssim']:.4f} |")
+                             f"{f['garment']['psnr']:.2f} | {f['garment']['ssim']:.4f} | "
+                             f"{f['body']['psnr']:.2f} | {f['body']['ssim']:.4f} |")
             lines.append("")
     lines += [f"![Ground truth and each method at the same frames]({strip_path})", ""]
     return "\n".join(lines)
