@@ -20,14 +20,16 @@ GaussianAvatarModel make_model(const std::string& config_json, const IntArray& t
   m.template_mesh = template_mesh;
   check_shape(texels, {-1}, "texels");
   m.texels.assign(texels.data(), texels.data() + texels.size());
+  TensorMap named;
   for (const auto& [key, value] : tensors) {
     const FloatArray a = FloatArray::ensure(value);
     if (!a) throw Error("tensor '" + py::cast<std::string>(key) + "' is not a float array");
     NamedTensor t;
     for (py::ssize_t i = 0; i < a.ndim(); ++i) t.shape.push_back(long(a.shape(i)));
     t.values.assign(a.data(), a.data() + a.size());
-    m.tensors.emplace(py::cast<std::string>(key), std::move(t));
+    named.emplace(py::cast<std::string>(key), std::move(t));
   }
+  m.tensors = std::make_shared<const TensorMap>(std::move(named));
   m.validate();
   return m;
 }
@@ -69,7 +71,7 @@ void bind_gaussian_avatar(py::module_& m) {
       .def_property_readonly("gaussians", &GaussianAvatarModel::gaussians)
       .def("tensor_names", [](const GaussianAvatarModel& a) {
         std::vector<std::string> names;
-        for (const auto& [name, t] : a.tensors) names.push_back(name);
+        for (const auto& [name, t] : *a.tensors) names.push_back(name);
         return names;
       })
       .def("tensor", [](const GaussianAvatarModel& a, const std::string& name) {

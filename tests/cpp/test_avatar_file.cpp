@@ -381,13 +381,15 @@ Avatar gaussian_avatar_file() {
   for (int t = 0; t < 64; ++t) g.texels.push_back(t);  // the quad covers the whole map
   std::mt19937 rng(9);
   std::normal_distribution<float> n(0, 0.1f);
+  TensorMap tensors;
   for (const auto& [name, shape] : expected_tensors(g.config, g.gaussians())) {
     NamedTensor t{shape, {}};
     long count = 1;
     for (long s : shape) count *= s;
     for (long i = 0; i < count; ++i) t.values.push_back(n(rng));
-    g.tensors[name] = t;
+    tensors[name] = t;
   }
+  g.tensors = std::make_shared<const TensorMap>(std::move(tensors));
   a.gaussian_avatar = g;
   return a;
 }
@@ -401,7 +403,7 @@ TEST(AvatarFile, KeepsTheGaussianAvatar) {
   EXPECT_EQ(back.gaussian_avatar->texels, a.gaussian_avatar->texels);
   EXPECT_EQ(back.gaussian_avatar->config.upsample_channels, std::vector<int>{3});
   EXPECT_FALSE(back.gaussian_avatar->trained);
-  for (const auto& [name, t] : a.gaussian_avatar->tensors) EXPECT_EQ(back.gaussian_avatar->tensor(name).values, t.values) << name;
+  for (const auto& [name, t] : *a.gaussian_avatar->tensors) EXPECT_EQ(back.gaussian_avatar->tensor(name).values, t.values) << name;
   EXPECT_FALSE(parse_avatar(serialize_avatar(avatar()), "old.glb").gaussian_avatar.has_value());  // older files load
 }
 

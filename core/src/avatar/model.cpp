@@ -173,8 +173,8 @@ DecoderConfig decoder_config_from_json(const std::string& text) {
 }
 
 const NamedTensor& GaussianAvatarModel::tensor(const std::string& name) const {
-  const auto it = tensors.find(name);
-  if (it == tensors.end()) throw Error("avatar: tensor '" + name + "' is missing");
+  const auto it = tensors->find(name);
+  if (it == tensors->end()) throw Error("avatar: tensor '" + name + "' is missing");
   return it->second;
 }
 
@@ -202,7 +202,7 @@ void GaussianAvatarModel::validate() const {
     for (float v : t.values)
       if (!std::isfinite(v)) throw Error("avatar: tensor '" + name + "' holds NaN or infinity");
   }
-  for (const auto& [name, t] : tensors)
+  for (const auto& [name, t] : *tensors)
     if (!expected.count(name)) throw Error("avatar: tensor '" + name + "' is not part of this decoder config");
 }
 

@@ -175,11 +175,13 @@ GaussianAvatarModel read_gaussian_avatar(const tinygltf::Model& model, const jso
   }
   // Every tensor under "avatar." but the texel list belongs to the model; validate() names any
   // that is missing, misshapen or unexpected.
+  TensorMap read;
   for (const auto& [name, entry] : tensors.items()) {
     if (name.rfind("avatar.", 0) != 0 || name == "avatar.texels") continue;
     glb::Tensor t = glb::read_tensor(model, tensors, name, source);
-    m.tensors[name.substr(7)] = NamedTensor{std::move(t.shape), std::move(t.values)};
+    read[name.substr(7)] = NamedTensor{std::move(t.shape), std::move(t.values)};
   }
+  m.tensors = std::make_shared<const TensorMap>(std::move(read));
   try {
     m.validate();
   } catch (const Error& e) {
@@ -295,7 +297,7 @@ std::vector<unsigned char> serialize_avatar(const Avatar& a) {
                      {"trained", g.trained}};
     const std::vector<float> texels(g.texels.begin(), g.texels.end());
     w.add_tensor("avatar.texels", {long(texels.size())}, texels.data());
-    for (const auto& [name, t] : g.tensors) w.add_tensor("avatar." + name, t.shape, t.values.data());
+    for (const auto& [name, t] : *g.tensors) w.add_tensor("avatar." + name, t.shape, t.values.data());
   }
   if (a.rig) glb::add_rig(w, *a.rig);
   return w.finish(std::move(ext), std::string("Drape ") + DRAPE_VERSION);

@@ -4,6 +4,7 @@
 // decoder, as named float32 tensors. The names are those of the PyTorch reference's
 // parameters (python/drape/models/gaussian_avatar.py), so export needs no renaming table.
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -46,12 +47,16 @@ struct NamedTensor {
 // Gaussians for `gaussians` covered texels).
 std::map<std::string, std::vector<long>> expected_tensors(const DecoderConfig& config, long gaussians);
 
+using TensorMap = std::map<std::string, NamedTensor>;
+
 struct GaussianAvatarModel {
   DecoderConfig config;
   bool trained = false;         // false: random or initial weights, nothing learned from captures
   int template_mesh = 0;        // the rig mesh whose UV layout anchors the Gaussians
   std::vector<int> texels;      // the covered texels the canonical rows belong to, increasing
-  std::map<std::string, NamedTensor> tensors;
+  // Never changed once made, so copies of a model (the decoder's, the Python objects') share
+  // the weights instead of holding them again.
+  std::shared_ptr<const TensorMap> tensors = std::make_shared<const TensorMap>();
 
   long gaussians() const { return long(texels.size()); }
   const NamedTensor& tensor(const std::string& name) const;  // throws naming a missing tensor
