@@ -1,4 +1,5 @@
 // Avatar: UV-anchored Gaussians, posing them, the encoder's pose input; numpy in and out.
+#include <cmath>
 #include <span>
 
 #include "bindings.hpp"
@@ -6,6 +7,7 @@
 #include "drape/avatar/pose_input.hpp"
 #include "drape/avatar/skinning.hpp"
 #include "drape/avatar/uv_anchors.hpp"
+#include "drape/render/sh_rotation.hpp"
 
 namespace py = pybind11;
 
@@ -89,6 +91,25 @@ void bind_avatar(py::module_& m) {
         py::arg("weights"), py::arg("means"), py::arg("gaussian_rotations"),
         "(means (n, 3), rotations (n, 4) w x y z), float32: rest-pose Gaussians posed by one frame's joint poses "
         "(rotations (joints, 4), positions (joints, 3), as posed_joints gives per frame).");
+  m.def("sh_rotations", [](int degree, const DoubleArray& rotations) {
+        const std::vector<Quat> q = to_quats(rotations);
+        const py::ssize_t size = (degree + 1) * (degree + 1) - 1;
+        py::array_t<float> out({py::ssize_t(q.size()), size, size});
+        float* o = out.mutable_data();
+        {
+          py::gil_scoped_release release;
+          for (std::size_t i = 0; i < q.size(); ++i) {
+            const double norm = q[i].norm();
+            if (!std::isfinite(norm) || norm < 1e-6) throw Error("sh_rotations: rotation " + std::to_string(i) + " is zero or not finite");
+            const Eigen::MatrixXd d = sh_rotation(degree, q[i].normalized().toRotationMatrix());
+            Eigen::Map<Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(o + i * size * size, size, size) =
+                d.cast<float>();
+          }
+        }
+        return out;
+      }, py::arg("degree"), py::arg("rotations"),
+      "(n, K - 1, K - 1) float32, K = (degree + 1)^2: per rotation (n, 4) w x y z, the block-diagonal matrix that "
+      "turns SH coefficients of degrees 1.. with it (docs/avatar-model.md, \"Posing\").");
   m.def("pose_input", [](const Rig& rig, const Motion& motion) {
         std::vector<float> x;
         {

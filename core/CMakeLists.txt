@@ -31,6 +31,7 @@ add_library(drape_core STATIC
   src/render/rasterize_backward.cpp
   src/render/project_backward.cpp
   src/render/render.cpp
+  src/render/sh_rotation.cpp
 )
 # The splat rasterizer's pixel loops are 16 floats wide: one AVX-512 vector where there is one
 # (GCC prefers 256-bit vectors otherwise; measured in docs/benchmarks.md).

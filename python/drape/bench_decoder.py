@@ -152,7 +152,8 @@ def _run(*args, timeout=1800) -> dict:
 def bench_decoder(quick: bool = False, avatar: str | None = None, progress=lambda line: None) -> dict:
     from .models.decoder import math_flops, preset
 
-    repeats = 1 if quick else 3
+    # The small config's frames take milliseconds: more of them for a best that holds still.
+    repeats = {"paper": 1, "small": 3} if quick else {"paper": 3, "small": 30}
     out = {"machine": platform.processor() or platform.machine(), "threads": THREADS, "batch": 1}
     progress("measuring the GEMM peak")
     out["gemm_peak"] = _run("peak")
@@ -163,8 +164,8 @@ def bench_decoder(quick: bool = False, avatar: str | None = None, progress=lambd
         with tempfile.TemporaryDirectory() as tmp:
             weights = os.path.join(tmp, "weights.npz")
             _run("export", name, weights)
-            core = _run("core", name, weights, repeats)
-        ref = _run("torch", name, repeats, int(not quick))
+            core = _run("core", name, weights, repeats[name])
+        ref = _run("torch", name, repeats[name], int(not quick))
         best_torch = min(v for k, v in ref.items() if k in ("eager", "compile"))
         entry = {"gflop_per_frame": flops / 1e9, "core": core, "pytorch": ref}
         if "seconds" in core:
@@ -174,7 +175,7 @@ def bench_decoder(quick: bool = False, avatar: str | None = None, progress=lambd
         out[name] = entry
     if avatar is not None and os.path.exists(avatar):
         progress("a whole frame")
-        out["frame"] = _run("frame", avatar, repeats)
+        out["frame"] = _run("frame", avatar, repeats["small"])
     return out
 
 

@@ -116,6 +116,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", default=None, help="where to keep the training state (default OUT.ckpt)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     p.add_argument("--pose-only", action="store_true", help="the paper's baseline: the decoder without the latent")
+    p.add_argument("--garment-weight", type=float, default=0.0,
+                   help="weight of the term that holds the skirt's Gaussians to the captures' simulated skirt "
+                        "(metres; default 0, off)")
     p.add_argument("--seed", type=int, default=0)
 
     p = sub.add_parser("evaluate-dynamics", help="evaluate a trained model on captures (markdown report)")
@@ -202,9 +205,11 @@ def _train_avatar(args) -> int:
 
     if args.iterations < 1 or args.views < 1 or not args.lr > 0 or args.dynamics_iterations < 1:
         raise _core.DrapeError("--iterations, --views and --dynamics-iterations must be positive, and so must --lr")
+    if not args.garment_weight >= 0:
+        raise _core.DrapeError("--garment-weight must be 0 or more")
     rates = {k: v * args.lr for k, v in training.DEFAULT_RATES.items()}
     schedule = training.Schedule(iterations=args.iterations, views_per_step=args.views, rates=rates, seed=args.seed,
-                                 pose_only=args.pose_only)
+                                 pose_only=args.pose_only, garment=args.garment_weight)
     typed = argv_for_provenance()
     result = training.train_avatar_file(args.captures, args.out, config=args.config, schedule=schedule,
                                         dynamics=args.dynamics, dynamics_iterations=args.dynamics_iterations,

@@ -13,6 +13,7 @@ add_executable(drape_tests
   test_avatar_anchors.cpp
   test_avatar_nn.cpp
   test_parallel.cpp
+  test_sh_rotation.cpp
 )
 target_link_libraries(drape_tests PRIVATE drape_core GTest::gtest_main)
 # Internal headers of the core, for tests of its inner stages.

@@ -50,12 +50,14 @@ TEST(AvatarNn, LayerNormHasZeroMeanUnitVarianceBeforeTheAffine) {
   EXPECT_NEAR(affine(1, 7), y(1, 7) * w[7] + b[7], 1e-5);
 }
 
+// More rows and keys than one task takes (256 rows, 512 keys at a time): several blocks of
+// each, the last ones partial.
 TEST(AvatarNn, AttentionEqualsPerHeadSoftmax) {
-  const long m = 70, n = 90, d = 12, heads = 3, dh = d / heads;
+  const long m = 300, n = 1100, d = 12, heads = 3, dh = d / heads;
   const Matrix q = random_matrix(m, d, 7), k = random_matrix(n, d, 8), v = random_matrix(n, d, 9);
   const Matrix o = attention(q, k, v, int(heads), 2);
   for (long h = 0; h < heads; ++h)
-    for (long r : {0L, 33L, 69L}) {
+    for (long r : {0L, 33L, 270L, 299L}) {
       std::vector<double> s(std::size_t(n), 0.0);
       double top = -1e300, sum = 0;
       for (long j = 0; j < n; ++j) {

@@ -63,6 +63,25 @@ def test_overfitting_one_view_reaches_a_high_psnr(data):
     assert scores[1] > scores[0] + 6 and scores[1] > 24, scores
 
 
+def test_the_garment_term_holds_each_skirt_gaussian_to_its_point_on_the_skirt(data):
+    skirt, weights = data.garment(32)
+    np.testing.assert_allclose(weights.sum(1), 1, atol=1e-6)
+    # at rest the simulated skirt is the proxy: each Gaussian's point is its own anchor
+    from drape.studio.garment import RINGS, SEGMENTS
+    proxy = np.asarray(data.rig.meshes[0].positions)[-RINGS * (SEGMENTS + 1):].reshape(RINGS, SEGMENTS + 1, 3)
+    rest = proxy[:, :SEGMENTS].reshape(-1, 3)
+    anchors = np.asarray(_core.uv_anchors(data.rig.meshes[0], 32).points)[skirt]
+    assert len(skirt) > 100 and np.linalg.norm(weights @ rest - anchors, axis=1).max() < 0.01
+    config = training.decoder_config("tiny", len(data.rig.joint_names), data.latents[0].shape[1])
+    model = training.init_avatar(config, data.rig)
+    view = data.training_views()[5]
+    plain, _, _ = training.view_loss(model, data, *view, training.Schedule())
+    held, _, _ = training.view_loss(model, data, *view, training.Schedule(garment=1.0))
+    assert 0 < float((held - plain).detach()) < 0.5  # metres: the untrained skirt sits near, not on, the simulated one
+    held.backward()
+    assert model.decoder.head.weight.grad.abs().sum() > 0
+
+
 def test_train_avatar_writes_a_trained_file_that_renders(trained, tmp_path):
     avatar = load(trained)
     assert avatar.trained and avatar.gaussian_model.trained and avatar.dynamics is not None

@@ -93,7 +93,8 @@ std::vector<GaussianCloud> GaussianAvatar::posed(const Motion& motion, const Mat
     const MatrixRM maps =
         decoder_.run({&inputs[std::size_t(f) * width], width}, {z.row(f).data(), std::size_t(c.latent_dim)}, threads).maps;
     GaussianCloud g = canonical(maps);
-    skin_gaussians(rig_, {&poses[std::size_t(f) * J], J}, anchors_.joints, anchors_.weights, g.means, g.rotations);
+    skin_gaussians(rig_, {&poses[std::size_t(f) * J], J}, anchors_.joints, anchors_.weights, g.means, g.rotations,
+                   g.sh, g.sh_degree);
     out.push_back(std::move(g));
   }
   return out;

@@ -4,6 +4,7 @@
 #include <string>
 
 #include "drape/error.hpp"
+#include "drape/render/sh_rotation.hpp"
 
 namespace drape {
 
@@ -45,7 +46,8 @@ std::vector<JointPose> posed_joints(const Rig& rig, const Motion& motion) {
 }
 
 void skin_gaussians(const Rig& rig, std::span<const JointPose> pose, std::span<const int> joints,
-                    std::span<const float> weights, std::span<float> means, std::span<float> rotations) {
+                    std::span<const float> weights, std::span<float> means, std::span<float> rotations,
+                    std::span<float> sh, int sh_degree) {
   const int J = rig.joint_count();
   if (rig.rest_positions.size() != std::size_t(J)) throw Error("skin Gaussians: the rig's arrays disagree on the joint count");
   if (pose.size() != std::size_t(J))
@@ -55,6 +57,10 @@ void skin_gaussians(const Rig& rig, std::span<const JointPose> pose, std::span<c
   if (rotations.size() != 4 * n) throw Error("skin Gaussians: rotations must hold 4 values (w, x, y, z) per Gaussian");
   if (joints.size() != 4 * n || weights.size() != 4 * n)
     throw Error("skin Gaussians: joints and weights must hold 4 values per Gaussian");
+  const std::size_t sh_values = 3 * std::size_t((sh_degree + 1) * (sh_degree + 1));
+  if (sh_degree < 0 || sh_degree > 3) throw Error("skin Gaussians: sh_degree must be 0..3");
+  if (sh_degree > 0 && sh.size() != sh_values * n)
+    throw Error("skin Gaussians: sh must hold " + std::to_string(sh_values) + " values per Gaussian");
   std::vector<Quat> G(pose.size());  // unit, whatever scale the caller's quaternions have
   for (int j = 0; j < J; ++j) {
     const double norm = pose[j].rotation.norm();
@@ -107,6 +113,7 @@ void skin_gaussians(const Rig& rig, std::span<const JointPose> pose, std::span<c
     }
     const Quat joint_rotation = Quat(blend).normalized();
     const Quat posed = (joint_rotation * Quat(q[0], q[1], q[2], q[3]).normalized()).normalized();
+    if (sh_degree > 0) rotate_sh(sh_degree, joint_rotation.toRotationMatrix(), &sh[sh_values * k + 3]);
     for (int c = 0; c < 3; ++c) m[c] = float(mean[c]);
     q[0] = float(posed.w());
     q[1] = float(posed.x());

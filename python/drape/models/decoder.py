@@ -75,7 +75,7 @@ def preset(name: str, joints: int) -> DecoderConfig:
     machine (128 x 128); `tiny`: for tests (32 x 32)."""
     presets = {
         "paper": {"uv_size": 512},
-        "small": dict(uv_size=128, tokens=256, token_features=32, width=128, latent_tokens=64, blocks=2, heads=4,
+        "small": dict(uv_size=128, tokens=256, token_features=16, width=128, latent_tokens=64, blocks=2, heads=4,
                       mlp_ratio=2, output_size=16, upsample_channels=(64, 32, 32)),
         "tiny": dict(uv_size=32, tokens=16, token_features=8, width=32, latent_tokens=8, blocks=1, heads=2,
                      mlp_ratio=2, output_size=8, upsample_channels=(16, 8), encoder_hidden=32),

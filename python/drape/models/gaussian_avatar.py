@@ -141,26 +141,36 @@ class GaussianAvatar(nn.Module):
         sign = torch.where((q * heaviest).sum(-1, keepdim=True) < 0, -1.0, 1.0)
         blend = (w[..., None] * sign * q).sum(2)
         blend = blend / blend.norm(dim=-1, keepdim=True)
-        return posed, quat_mul(blend, rotations)
+        return posed, quat_mul(blend, rotations), blend
 
     def forward(self, pose_input, z, joint_rotations, joint_positions):
         means, rotations, scales, opacities, sh = self.canonical(pose_input, z)
-        means, rotations = self.skin(means, rotations, joint_rotations, joint_positions)
-        return means, rotations, scales, opacities, sh
+        means, rotations, blend = self.skin(means, rotations, joint_rotations, joint_positions)
+        return means, rotations, scales, opacities, turn_sh(sh, blend, self.config.sh_degree)
+
+
+def turn_sh(sh, rotations, degree: int):
+    """SH degrees 1.. of (B, N, K, 3) turned with each Gaussian's (B, N, 4) skinning rotation, as
+    the core's skin_gaussians does (the rotation matrices are the core's; the rotations come from
+    the pose, which is data, so no gradient flows into them)."""
+    if degree == 0:
+        return sh
+    b, n = rotations.shape[:2]
+    d = _core.sh_rotations(degree, rotations.detach().reshape(-1, 4).double().numpy())
+    d = torch.from_numpy(d).to(sh.dtype).reshape(b, n, *d.shape[1:])
+    return torch.cat([sh[:, :, :1], d @ sh[:, :, 1:]], 2)
 
 
 def core_model(avatar: GaussianAvatar, trained: bool, template_mesh: int = 0,
-               bfloat16_networks: bool = True) -> _core.GaussianAvatarModel:
-    """The avatar's learned tensors as the core reads them (validated there). With
-    `bfloat16_networks` the encoder's and decoder's tensors are rounded to bfloat16 values,
-    which the avatar file stores at half the size (docs/asset-format.md); the canonical maps
-    stay float32. docs/avatar-model.md says what the rounding costs."""
+               bfloat16: bool = True) -> _core.GaussianAvatarModel:
+    """The avatar's learned tensors as the core reads them (validated there). With `bfloat16`
+    every learned tensor (networks and canonical maps) is rounded to bfloat16 values, which the
+    avatar file stores at half the size (docs/asset-format.md); docs/avatar-model.md says what
+    the rounding costs."""
     import json
 
     state = folded_state(avatar)
-    if bfloat16_networks:
-        for name, value in state.items():
-            if name.startswith(("encoder.", "decoder.")):
-                state[name] = torch.from_numpy(value).to(torch.bfloat16).float().numpy()
+    if bfloat16:
+        state = {name: torch.from_numpy(value).to(torch.bfloat16).float().numpy() for name, value in state.items()}
     return _core.GaussianAvatarModel(json.dumps(avatar.config.to_dict()), avatar.texels.numpy().astype(np.int32),
                                      state, template_mesh, trained)

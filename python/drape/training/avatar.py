@@ -3,7 +3,13 @@ the canonical Gaussian maps, the encoder and the decoder jointly, conditioned on
 extracted latents z*, each frame rendered into a training camera by the core's splat renderer
 (forward and backward, models/splatting.py) and compared with the capture:
 
-    L = λ1 L1(rgb) + λs (1 − SSIM(rgb)) + λm L1(alpha, mask)
+    L = λ1 L1(rgb) + λs (1 − SSIM(rgb)) + λm L1(alpha, mask) [+ λg garment]
+
+The optional garment term (`Schedule.garment`, off by default) is the mean distance of the
+skirt proxy's Gaussians from the simulated skirt at the same frame: the captures carry the
+simulation, whose mesh is the proxy's own grid (studio/garment.py, avatar_template.py), so each
+Gaussian's point on it is known. It gives the decoder the garment's large displacements, which
+image gradients alone move a Gaussian toward only as far as its footprint reaches.
 
 LPIPS needs pretrained VGG/AlexNet weights, which cannot be downloaded here; D-SSIM (as 3DGS
 uses) stands in for the perceptual term. Held-out cameras (the capture's `held_out` flag) are
@@ -46,6 +52,7 @@ class Schedule:
     mask: float = 0.5
     seed: int = 0
     pose_only: bool = False      # the paper's baseline: the same decoder without the latent (z = 0)
+    garment: float = 0.0         # λg: weight of the garment term (metres), 0 for none
 
 
 @dataclass
@@ -58,6 +65,7 @@ class AvatarData:
     joint_positions: list  # per capture (T, J, 3)
     splits: list           # frames [0, split) train
     rig: _core.Rig         # the template rig (body + garment proxy)
+    garment: tuple = None  # (skirt Gaussians' indices (n,), their weights on the garment's vertices (n, V))
     _images: dict = field(default_factory=dict)
 
     def training_views(self):
@@ -83,6 +91,7 @@ def prepare(data: TrainingData) -> AvatarData:
     rig = template_rig(data.rig)
     captures = [load_capture(s.name) for s in data.sequences]
     out = AvatarData(captures, [s.latents for s in data.sequences], [], [], [], [s.split for s in data.sequences], rig)
+    out.garment = garment_correspondence(rig)
     for cap in captures:
         if not cap.training_cameras:
             raise _core.DrapeError(f"{cap.path}: every camera is held out; nothing to train on")
@@ -92,6 +101,44 @@ def prepare(data: TrainingData) -> AvatarData:
         out.joint_rotations.append(rot.astype(np.float32))
         out.joint_positions.append(pos.astype(np.float32))
     return out
+
+
+def garment_correspondence(rig: _core.Rig, uv_size: int | None = None):
+    """The skirt proxy's Gaussians and, for each, bilinear weights on the simulated skirt's grid
+    vertices (RINGS x SEGMENTS, ring-major) at its texel: the proxy's UVs are that grid, opened
+    along a seam (avatar_template.py). Computed per UV size on first use."""
+    from ..avatar_template import BODY_V, SKIRT_V
+    from ..studio.garment import RINGS, SEGMENTS
+
+    def at(size: int):
+        anchors = _core.uv_anchors(rig.meshes[0], size)
+        texels = np.asarray(anchors.texels)
+        u, v = (texels % size + 0.5) / size, (texels // size + 0.5) / size
+        skirt = np.nonzero(v > BODY_V)[0]
+        s = np.clip((u[skirt] - 0.01) / 0.98, 0, 1) * SEGMENTS
+        r = np.clip((v[skirt] - SKIRT_V[0]) / (SKIRT_V[1] - SKIRT_V[0]), 0, 1) * (RINGS - 1)
+        r0, s0 = np.minimum(np.floor(r).astype(int), RINGS - 2), np.floor(s).astype(int)
+        fr, fs = r - r0, s - s0
+        weights = np.zeros((len(skirt), RINGS * SEGMENTS), np.float32)
+        rows = np.arange(len(skirt))
+        for dr, ds, w in ((0, 0, (1 - fr) * (1 - fs)), (0, 1, (1 - fr) * fs), (1, 0, fr * (1 - fs)), (1, 1, fr * fs)):
+            np.add.at(weights, (rows, (r0 + dr) * SEGMENTS + (s0 + ds) % SEGMENTS), w)
+        return skirt, weights
+
+    cache = {}
+    return lambda size: cache[size] if size in cache else cache.setdefault(size, at(size))
+
+
+def garment_loss(means, data: AvatarData, capture: int, frame: int, uv_size: int):
+    """Mean distance (metres) of the skirt Gaussians' posed means (N, 3) from their points on the
+    simulated skirt."""
+    skirt, weights = data.garment(uv_size)
+    vertices = data.captures[capture].garment_vertices[frame]
+    if len(vertices) != weights.shape[1]:
+        raise _core.DrapeError(f"{data.captures[capture].path}: the garment has {len(vertices)} vertices, not the "
+                               f"{weights.shape[1]} of Drape's skirt; the garment term needs captures of it")
+    target = torch.from_numpy(weights @ vertices.astype(np.float32))
+    return (means[skirt] - target).norm(dim=-1).mean()
 
 
 def ssim_terms(a, b, window: int = 11, sigma: float = 1.5):
@@ -150,6 +197,8 @@ def view_loss(model, data: AvatarData, capture: int, frame: int, camera, schedul
     target, mask = data.target(capture, frame, camera)
     loss = (schedule.l1 * (rgb - target).abs().mean() + schedule.ssim * (1 - ssim(rgb, target)) +
             schedule.mask * (alpha - mask).abs().mean())
+    if schedule.garment > 0:
+        loss = loss + schedule.garment * garment_loss(g[0][0], data, capture, frame, model.config.uv_size)
     return loss, rgb.detach(), target
 
 
@@ -263,6 +312,8 @@ def train_avatar_file(captures, out: str, *, config: str = "small", schedule: Sc
     model, history = train(avatar_data, cfg, schedule, progress=progress, checkpoint=checkpoint or f"{out}.ckpt",
                            resume=resume)
     what = "pose-only baseline (no latent)" if schedule.pose_only else "decoder conditioned on the latents"
+    if schedule.garment > 0:
+        what += f", garment term {schedule.garment:g}"
     final = float(np.mean(history[-50:])) if history else float("nan")
     dynamics_model.export(
         dyn, out, trained=True, trained_on=", ".join(data.sources), command=command,

@@ -24,8 +24,11 @@ std::vector<JointPose> posed_joints(const Rig& rig, const Motion& motion);
 // In place, for one frame's pose (rig.joint_count() entries): canonical means (N x 3) and
 // rotations (N x 4, w x y z) -> posed. A mean becomes sum_j w_j (G_j (x - rest_j) + P_j); a
 // rotation the normalized blend of the joints' quaternions (each on the hemisphere of the
-// heaviest joint's) times its own. joints and weights are N x 4, each row summing to 1.
+// heaviest joint's) times its own. joints and weights are N x 4, each row summing to 1. With
+// sh_degree > 0, `sh` (N x (sh_degree + 1)^2 x 3) turns with that blend of the joints'
+// rotations (sh_rotation.hpp), so view-dependent colour stays fixed to the body.
 void skin_gaussians(const Rig& rig, std::span<const JointPose> pose, std::span<const int> joints,
-                    std::span<const float> weights, std::span<float> means, std::span<float> rotations);
+                    std::span<const float> weights, std::span<float> means, std::span<float> rotations,
+                    std::span<float> sh = {}, int sh_degree = 0);
 
 }  // namespace drape
