@@ -92,6 +92,7 @@ void bind_avatar(py::module_& m) {
         "(means (n, 3), rotations (n, 4) w x y z), float32: rest-pose Gaussians posed by one frame's joint poses "
         "(rotations (joints, 4), positions (joints, 3), as posed_joints gives per frame).");
   m.def("sh_rotations", [](int degree, const DoubleArray& rotations) {
+        if (degree < 0 || degree > 3) throw Error("sh_rotations: degree must be 0..3, got " + std::to_string(degree));
         const std::vector<Quat> q = to_quats(rotations);
         const py::ssize_t size = (degree + 1) * (degree + 1) - 1;
         py::array_t<float> out({py::ssize_t(q.size()), size, size});

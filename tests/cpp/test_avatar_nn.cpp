@@ -50,8 +50,7 @@ TEST(AvatarNn, LayerNormHasZeroMeanUnitVarianceBeforeTheAffine) {
   EXPECT_NEAR(affine(1, 7), y(1, 7) * w[7] + b[7], 1e-5);
 }
 
-// More rows and keys than one task takes (256 rows, 512 keys at a time): several blocks of
-// each, the last ones partial.
+// More rows than one task takes (256): several row blocks, the last one partial.
 TEST(AvatarNn, AttentionEqualsPerHeadSoftmax) {
   const long m = 300, n = 1100, d = 12, heads = 3, dh = d / heads;
   const Matrix q = random_matrix(m, d, 7), k = random_matrix(n, d, 8), v = random_matrix(n, d, 9);
@@ -103,7 +102,7 @@ TEST(AvatarNn, ConvolutionEqualsDirectLoopsWithZeroPaddingForEachAlgorithm) {
 // Many channels and several chunks of tiles: the two algorithms agree to float rounding, and
 // Winograd's results do not depend on the thread count.
 TEST(AvatarNn, WinogradMatchesIm2colOnWideMapsAndIsThreadCountIndependent) {
-  const int H = 40, W = 38, in = 96, out = 72;
+  const int H = 48, W = 47, in = 512, out = 72;  // 576 tiles, 512 a chunk
   const Matrix x = random_matrix(long(H) * W, in, 13);
   const std::vector<float> weight = random_values(std::size_t(out) * in * 9, 14), bias = random_values(out, 15);
   const Conv c = pack_conv(weight, bias, in, out, 3);

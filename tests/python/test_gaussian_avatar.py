@@ -123,7 +123,8 @@ def test_bfloat16_tensors_cost_little(rig):
     with torch.no_grad():
         model.decoder.head.weight.mul_(0.2)  # correctives of a trained avatar's size
         gen = torch.Generator().manual_seed(5)  # canonical maps away from their start, as trained ones are
-        for name, std in (("offsets", 0.01), ("log_scales", 0.3), ("colours", 0.5), ("opacity_logits", 1.0)):
+        for name, std in (("offsets", 0.01), ("rotations", 0.3), ("log_scales", 0.3), ("colours", 0.5),
+                          ("opacity_logits", 1.0)):
             getattr(model, name).add_(std * torch.randn(getattr(model, name).shape, generator=gen))
     motion = procedural.walk_turn_stop(fps=30.0)
     z = np.random.default_rng(2).normal(size=(motion.frames, 128)).astype(np.float32)

@@ -173,12 +173,14 @@ DecoderConfig decoder_config_from_json(const std::string& text) {
 }
 
 const NamedTensor& GaussianAvatarModel::tensor(const std::string& name) const {
+  if (!tensors) throw Error("avatar: the model holds no tensors (moved from)");
   const auto it = tensors->find(name);
   if (it == tensors->end()) throw Error("avatar: tensor '" + name + "' is missing");
   return it->second;
 }
 
 void GaussianAvatarModel::validate() const {
+  if (!tensors) throw Error("avatar: the model holds no tensors (moved from)");
   config.validate();
   if (template_mesh < 0) throw Error("avatar: template_mesh must be a mesh index");
   if (texels.empty()) throw Error("avatar: no Gaussians (no covered texel)");

@@ -28,7 +28,7 @@ void leaky_relu(std::span<float> x, float slope);
 
 // How a 3 x 3 convolution is computed: im2col (one product over gathered patches) or Winograd
 // F(2x2, 3x3) (16 products over transformed 4 x 4 tiles, 2.25x fewer multiplies). `automatic`
-// takes Winograd for 3 x 3 kernels (about twice as fast at every decoder size measured,
+// takes Winograd for 3 x 3 kernels (1.4-3x faster at every decoder size measured,
 // benchmarks/decoder_ops.cpp); im2col stays as the plain path the tests hold it to.
 enum class ConvAlgorithm { automatic, im2col, winograd };
 

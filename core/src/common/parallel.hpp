@@ -10,9 +10,9 @@
 namespace drape {
 namespace detail {
 // Calls work(context, w) once for each w in [0, workers), w = 0 on the calling thread, the rest
-// on pool threads, and returns when all have returned. `work` must not throw. Runs everything on
-// the caller (w = 0 only) when called from a pool thread, while another caller holds the pool,
-// or in a forked child.
+// on pool threads (at most 4 per hardware thread), and returns when all have returned. `work`
+// must not throw. Runs everything on the caller (w = 0 only) when nested in another call, while
+// another caller holds the pool, or in a forked child.
 void run_on_workers(int workers, void (*work)(void*, int), void* context);
 }  // namespace detail
 

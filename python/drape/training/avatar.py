@@ -103,7 +103,7 @@ def prepare(data: TrainingData) -> AvatarData:
     return out
 
 
-def garment_correspondence(rig: _core.Rig, uv_size: int | None = None):
+def garment_correspondence(rig: _core.Rig):
     """The skirt proxy's Gaussians and, for each, bilinear weights on the simulated skirt's grid
     vertices (RINGS x SEGMENTS, ring-major) at its texel: the proxy's UVs are that grid, opened
     along a seam (avatar_template.py). Computed per UV size on first use."""
