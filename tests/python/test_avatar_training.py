@@ -64,14 +64,16 @@ def test_overfitting_one_view_reaches_a_high_psnr(data):
 
 
 def test_the_garment_term_holds_each_skirt_gaussian_to_its_point_on_the_skirt(data):
-    skirt, weights = data.garment(32)
+    texels = np.asarray(_core.uv_anchors(data.rig.meshes[0], 32).texels)
+    skirt, vertices, weights = training.garment_correspondence(texels, 32)
     np.testing.assert_allclose(weights.sum(1), 1, atol=1e-6)
     # at rest the simulated skirt is the proxy: each Gaussian's point is its own anchor
     from drape.studio.garment import RINGS, SEGMENTS
     proxy = np.asarray(data.rig.meshes[0].positions)[-RINGS * (SEGMENTS + 1):].reshape(RINGS, SEGMENTS + 1, 3)
     rest = proxy[:, :SEGMENTS].reshape(-1, 3)
     anchors = np.asarray(_core.uv_anchors(data.rig.meshes[0], 32).points)[skirt]
-    assert len(skirt) > 100 and np.linalg.norm(weights @ rest - anchors, axis=1).max() < 0.01
+    on_skirt = (weights[..., None] * rest[vertices]).sum(1)
+    assert len(skirt) > 100 and np.linalg.norm(on_skirt - anchors, axis=1).max() < 0.01
     config = training.decoder_config("tiny", len(data.rig.joint_names), data.latents[0].shape[1])
     model = training.init_avatar(config, data.rig)
     view = data.training_views()[5]

@@ -65,7 +65,7 @@ class AvatarData:
     joint_positions: list  # per capture (T, J, 3)
     splits: list           # frames [0, split) train
     rig: _core.Rig         # the template rig (body + garment proxy)
-    garment: tuple = None  # (skirt Gaussians' indices (n,), their weights on the garment's vertices (n, V))
+    garment: dict = field(default_factory=dict)  # per UV size, garment_correspondence's result
     _images: dict = field(default_factory=dict)
 
     def training_views(self):
@@ -91,7 +91,6 @@ def prepare(data: TrainingData) -> AvatarData:
     rig = template_rig(data.rig)
     captures = [load_capture(s.name) for s in data.sequences]
     out = AvatarData(captures, [s.latents for s in data.sequences], [], [], [], [s.split for s in data.sequences], rig)
-    out.garment = garment_correspondence(rig)
     for cap in captures:
         if not cap.training_cameras:
             raise _core.DrapeError(f"{cap.path}: every camera is held out; nothing to train on")
@@ -103,41 +102,40 @@ def prepare(data: TrainingData) -> AvatarData:
     return out
 
 
-def garment_correspondence(rig: _core.Rig):
-    """The skirt proxy's Gaussians and, for each, bilinear weights on the simulated skirt's grid
-    vertices (RINGS x SEGMENTS, ring-major) at its texel: the proxy's UVs are that grid, opened
-    along a seam (avatar_template.py). Computed per UV size on first use."""
+def garment_correspondence(texels: np.ndarray, size: int) -> tuple:
+    """Which of the Gaussians at `texels` (of a size x size map) lie on the skirt proxy, and for
+    each the simulated skirt's grid vertices (RINGS x SEGMENTS, ring-major) around its texel with
+    their bilinear weights, (n, 4) each: the proxy's UVs are that grid, opened along a seam
+    (avatar_template.py); texel k's centre is ((k % S + 0.5) / S, (k // S + 0.5) / S)."""
     from ..avatar_template import BODY_V, SKIRT_V
     from ..studio.garment import RINGS, SEGMENTS
 
-    def at(size: int):
-        anchors = _core.uv_anchors(rig.meshes[0], size)
-        texels = np.asarray(anchors.texels)
-        u, v = (texels % size + 0.5) / size, (texels // size + 0.5) / size
-        skirt = np.nonzero(v > BODY_V)[0]
-        s = np.clip((u[skirt] - 0.01) / 0.98, 0, 1) * SEGMENTS
-        r = np.clip((v[skirt] - SKIRT_V[0]) / (SKIRT_V[1] - SKIRT_V[0]), 0, 1) * (RINGS - 1)
-        r0, s0 = np.minimum(np.floor(r).astype(int), RINGS - 2), np.floor(s).astype(int)
-        fr, fs = r - r0, s - s0
-        weights = np.zeros((len(skirt), RINGS * SEGMENTS), np.float32)
-        rows = np.arange(len(skirt))
-        for dr, ds, w in ((0, 0, (1 - fr) * (1 - fs)), (0, 1, (1 - fr) * fs), (1, 0, fr * (1 - fs)), (1, 1, fr * fs)):
-            np.add.at(weights, (rows, (r0 + dr) * SEGMENTS + (s0 + ds) % SEGMENTS), w)
-        return skirt, weights
-
-    cache = {}
-    return lambda size: cache[size] if size in cache else cache.setdefault(size, at(size))
+    u, v = (texels % size + 0.5) / size, (texels // size + 0.5) / size
+    skirt = np.nonzero(v > BODY_V)[0]
+    s = np.clip((u[skirt] - 0.01) / 0.98, 0, 1) * SEGMENTS
+    r = np.clip((v[skirt] - SKIRT_V[0]) / (SKIRT_V[1] - SKIRT_V[0]), 0, 1) * (RINGS - 1)
+    r0, s0 = np.minimum(np.floor(r).astype(int), RINGS - 2), np.floor(s).astype(int)
+    fr, fs = r - r0, s - s0
+    corners = ((0, 0, (1 - fr) * (1 - fs)), (0, 1, (1 - fr) * fs), (1, 0, fr * (1 - fs)), (1, 1, fr * fs))
+    vertices = np.stack([(r0 + dr) * SEGMENTS + (s0 + ds) % SEGMENTS for dr, ds, _ in corners], 1)
+    weights = np.stack([w for _, _, w in corners], 1).astype(np.float32)
+    return skirt, vertices, weights
 
 
-def garment_loss(means, data: AvatarData, capture: int, frame: int, uv_size: int):
+def garment_loss(model: GaussianAvatar, means, data: AvatarData, capture: int, frame: int):
     """Mean distance (metres) of the skirt Gaussians' posed means (N, 3) from their points on the
     simulated skirt."""
-    skirt, weights = data.garment(uv_size)
-    vertices = data.captures[capture].garment_vertices[frame]
-    if len(vertices) != weights.shape[1]:
-        raise _core.DrapeError(f"{data.captures[capture].path}: the garment has {len(vertices)} vertices, not the "
-                               f"{weights.shape[1]} of Drape's skirt; the garment term needs captures of it")
-    target = torch.from_numpy(weights @ vertices.astype(np.float32))
+    from ..studio.garment import RINGS, SEGMENTS
+
+    size = model.config.uv_size
+    if size not in data.garment:
+        data.garment[size] = garment_correspondence(model.texels.numpy(), size)
+    skirt, vertices, weights = data.garment[size]
+    simulated = data.captures[capture].garment_vertices[frame]
+    if len(simulated) != RINGS * SEGMENTS:
+        raise _core.DrapeError(f"{data.captures[capture].path}: the garment has {len(simulated)} vertices, not the "
+                               f"{RINGS * SEGMENTS} of Drape's skirt; the garment term needs captures of it")
+    target = torch.from_numpy((weights[..., None] * simulated[vertices]).sum(1).astype(np.float32))
     return (means[skirt] - target).norm(dim=-1).mean()
 
 
@@ -198,7 +196,7 @@ def view_loss(model, data: AvatarData, capture: int, frame: int, camera, schedul
     loss = (schedule.l1 * (rgb - target).abs().mean() + schedule.ssim * (1 - ssim(rgb, target)) +
             schedule.mask * (alpha - mask).abs().mean())
     if schedule.garment > 0:
-        loss = loss + schedule.garment * garment_loss(g[0][0], data, capture, frame, model.config.uv_size)
+        loss = loss + schedule.garment * garment_loss(model, g[0][0], data, capture, frame)
     return loss, rgb.detach(), target
 
 
