@@ -11,7 +11,7 @@ EXAMPLE := examples/drape-example.glb
 TRAINED := examples/drape-trained.glb
 AVATAR := examples/drape-avatar.glb
 APT_PACKAGES := g++ cmake make python3-dev python3-venv libeigen3-dev pybind11-dev libtinygltf-dev nlohmann-json3-dev libopenimageio-dev pkg-config \
-                libgtest-dev libgmock-dev libbenchmark-dev libopenblas-dev blender python3-numpy xvfb xauth
+                libgtest-dev libgmock-dev libbenchmark-dev libopenblas-dev libembree-dev blender python3-numpy xvfb xauth
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 ADDON_ZIP := $(BUILD)/drape-blender.zip

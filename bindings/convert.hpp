@@ -9,6 +9,7 @@
 #include "drape/dynamics/model.hpp"
 #include "drape/error.hpp"
 #include "drape/math/so3.hpp"
+#include "drape/render/splat.hpp"
 
 namespace drape {
 
@@ -99,6 +100,34 @@ inline pybind11::array_t<float> from_matrix(MatrixRM&& m, const std::vector<pybi
   const pybind11::capsule owner(owned.get(), [](void* p) { delete static_cast<MatrixRM*>(p); });
   owned.release();  // the capsule deletes it now
   return pybind11::array_t<float>(shape, data, owner);
+}
+
+// A pinhole camera (drape/render/splat.hpp) from K (3 x 3, no skew) and a 4 x 4 world_to_camera.
+inline PinholeCamera camera_of(const DoubleArray& K, const DoubleArray& world_to_camera, int width, int height, double near) {
+  check_shape(K, {3, 3}, "K");
+  check_shape(world_to_camera, {4, 4}, "world_to_camera");
+  const double* k = K.data();
+  if (k[1] != 0 || k[3] != 0 || k[6] != 0 || k[7] != 0 || k[8] != 1)
+    throw Error("K must be a pinhole matrix [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (no skew)");
+  PinholeCamera c;
+  c.fx = k[0];
+  c.cx = k[2];
+  c.fy = k[4];
+  c.cy = k[5];
+  c.world_to_camera = Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(world_to_camera.data());
+  c.width = width;
+  c.height = height;
+  c.near = near;
+  return c;
+}
+
+// A vector handed to numpy without a copy (a full-resolution render is tens of MB).
+inline pybind11::array_t<float> image_array(std::vector<float>&& v, int height, int width, int channels) {
+  std::vector<pybind11::ssize_t> shape{height, width};
+  if (channels > 1) shape.push_back(channels);
+  auto* owned = new std::vector<float>(std::move(v));
+  pybind11::capsule free_it(owned, [](void* p) { delete static_cast<std::vector<float>*>(p); });
+  return pybind11::array_t<float>(shape, owned->data(), free_it);
 }
 
 }  // namespace drape

@@ -18,4 +18,5 @@ PYBIND11_MODULE(_core, m) {
   drape::bind_render(m);
   drape::bind_avatar(m);
   drape::bind_gaussian_avatar(m);
+  drape::bind_scene(m);
 }

@@ -41,24 +41,6 @@ GaussianView cloud_of(const FloatArray& means, const FloatArray& rotations, cons
   return g;
 }
 
-PinholeCamera camera_of(const DoubleArray& K, const DoubleArray& world_to_camera, int width, int height, double near) {
-  check_shape(K, {3, 3}, "K");
-  check_shape(world_to_camera, {4, 4}, "world_to_camera");
-  const double* k = K.data();
-  if (k[1] != 0 || k[3] != 0 || k[6] != 0 || k[7] != 0 || k[8] != 1)
-    throw Error("K must be a pinhole matrix [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (no skew)");
-  PinholeCamera c;
-  c.fx = k[0];
-  c.cx = k[2];
-  c.fy = k[4];
-  c.cy = k[5];
-  c.world_to_camera = Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(world_to_camera.data());
-  c.width = width;
-  c.height = height;
-  c.near = near;
-  return c;
-}
-
 RenderOptions options_of(std::array<float, 3> background, bool antialiased, const std::optional<FloatArray>& occluder,
                          int threads, std::size_t memory_limit, int width, int height) {
   RenderOptions o;
@@ -71,15 +53,6 @@ RenderOptions options_of(std::array<float, 3> background, bool antialiased, cons
   o.threads = threads;
   o.memory_limit = memory_limit;
   return o;
-}
-
-// The vector handed to numpy without a copy (a full-resolution render is tens of MB).
-py::array_t<float> image_array(std::vector<float>&& v, int height, int width, int channels) {
-  std::vector<py::ssize_t> shape{height, width};
-  if (channels > 1) shape.push_back(channels);
-  auto* owned = new std::vector<float>(std::move(v));
-  py::capsule free_it(owned, [](void* p) { delete static_cast<std::vector<float>*>(p); });
-  return py::array_t<float>(shape, owned->data(), free_it);
 }
 
 py::array_t<float> shaped(const std::vector<float>& v, const py::array& like) {

@@ -32,6 +32,7 @@ add_library(drape_core STATIC
   src/render/project_backward.cpp
   src/render/render.cpp
   src/render/sh_rotation.cpp
+  src/scene/occluders.cpp
 )
 # The splat rasterizer's pixel loops are 16 floats wide: one AVX-512 vector where there is one
 # (GCC prefers 256-bit vectors otherwise; measured in docs/benchmarks.md).
@@ -45,6 +46,10 @@ pkg_check_modules(OpenBLAS REQUIRED openblas)
 find_library(DRAPE_OPENBLAS_STATIC NAMES libopenblas.a HINTS ${OpenBLAS_LIBRARY_DIRS} REQUIRED)
 target_include_directories(drape_core PRIVATE ${OpenBLAS_INCLUDE_DIRS})
 target_link_libraries(drape_core PRIVATE ${DRAPE_OPENBLAS_STATIC})
+# Ray casting of the scene's meshes (occluders of a render in Blender): Debian's Embree 3, a shared
+# library, as OpenImageIO is; the add-on runs where Debian's runtime packages are installed.
+find_package(embree 3 REQUIRED)
+target_link_libraries(drape_core PRIVATE embree)
 target_link_libraries(drape_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json
                       PkgConfig::OpenImageIO)
 # GCC 12 reports false maybe-uninitialized warnings inside its AVX-512 headers (through Eigen).

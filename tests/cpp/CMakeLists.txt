@@ -14,6 +14,7 @@ add_executable(drape_tests
   test_avatar_nn.cpp
   test_parallel.cpp
   test_sh_rotation.cpp
+  test_occluders.cpp
 )
 target_link_libraries(drape_tests PRIVATE drape_core GTest::gtest_main)
 # Internal headers of the core, for tests of its inner stages.

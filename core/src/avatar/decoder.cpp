@@ -1,8 +1,8 @@
 #include "drape/avatar/decoder.hpp"
 
 #include <cmath>
-#include <thread>
 
+#include "../common/parallel.hpp"
 #include "drape/error.hpp"
 #include "nn.hpp"
 
@@ -83,7 +83,7 @@ DecoderStages AvatarDecoder::run(std::span<const float> pose_input, std::span<co
     if (!std::isfinite(v)) throw Error("decoder: the pose input holds NaN or infinity");
   for (float v : z)
     if (!std::isfinite(v)) throw Error("decoder: z holds NaN or infinity");
-  if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
+  threads = thread_count(threads);
   DecoderStages out;
 
   // Encoder: three linear layers, LeakyReLU between them.

@@ -112,3 +112,12 @@ void run_on_workers(int workers, void (*work)(void*, int), void* context) {
 }
 
 }  // namespace drape::detail
+
+namespace drape {
+
+int thread_count(int asked) {
+  const int hardware = int(std::max(1u, std::thread::hardware_concurrency()));
+  return asked > 0 ? std::min(asked, 4 * hardware) : hardware;
+}
+
+}  // namespace drape

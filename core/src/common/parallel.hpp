@@ -16,6 +16,10 @@ namespace detail {
 void run_on_workers(int workers, void (*work)(void*, int), void* context);
 }  // namespace detail
 
+// The threads a call asking for `asked` gets: all the hardware has for 0 (or less), else at most
+// 4 per hardware thread (the pool's own cap).
+int thread_count(int asked);
+
 // Runs fn(i, worker) for i in [0, count) on up to `threads` threads (dynamic scheduling);
 // worker in [0, threads) names the thread (for per-thread buffers). Rethrows the first
 // exception once every thread has stopped.

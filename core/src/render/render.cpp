@@ -4,19 +4,12 @@
 #include <cmath>
 #include <sstream>
 #include <string>
-#include <thread>
 
 #include "drape/error.hpp"
 #include "stages.hpp"
 
 namespace drape {
 namespace {
-
-// The threads asked for (0: all the hardware has), at most 4 per hardware thread.
-int worker_count(const RenderOptions& o) {
-  const int hardware = int(std::max(1u, std::thread::hardware_concurrency()));
-  return o.threads > 0 ? std::min(o.threads, 4 * hardware) : hardware;
-}
 
 void check_sizes(const GaussianView& g) {
   const std::size_t n = g.size();
@@ -31,18 +24,8 @@ void check_sizes(const GaussianView& g) {
   // Each Gaussian's own values are checked as it is projected (splat::project).
 }
 
-void check_camera(const PinholeCamera& c, const RenderOptions& o) {
-  if (c.width < 1 || c.height < 1 || c.width > 16384 || c.height > 16384)
-    throw Error("image size " + std::to_string(c.width) + " x " + std::to_string(c.height) + " is outside 1 to 16384");
-  for (double v : {c.fx, c.fy})
-    if (!(v > 0) || !std::isfinite(v)) throw Error("camera focal lengths must be finite and positive");
-  if (!std::isfinite(c.cx) || !std::isfinite(c.cy)) throw Error("camera principal point is not finite");
-  if (!(c.near > 0) || !std::isfinite(c.near)) throw Error("camera near plane must be finite and positive");
-  if (!c.world_to_camera.allFinite()) throw Error("world_to_camera is not finite");
-  const Eigen::Matrix3d R = c.world_to_camera.topLeftCorner<3, 3>();
-  if ((R * R.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-4 || R.determinant() < 0 ||
-      (c.world_to_camera.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-9)
-    throw Error("world_to_camera must be a rigid transform (a rotation and a translation)");
+void check_options(const PinholeCamera& c, const RenderOptions& o) {
+  check_camera(c);
   if (!o.background.allFinite()) throw Error("background colour is not finite");
   if (!o.occluder_depth.empty()) {
     if (o.occluder_depth.size() != std::size_t(c.width) * c.height)
@@ -54,6 +37,20 @@ void check_camera(const PinholeCamera& c, const RenderOptions& o) {
 }
 
 }  // namespace
+
+void check_camera(const PinholeCamera& c) {
+  if (c.width < 1 || c.height < 1 || c.width > 16384 || c.height > 16384)
+    throw Error("image size " + std::to_string(c.width) + " x " + std::to_string(c.height) + " is outside 1 to 16384");
+  for (double v : {c.fx, c.fy})
+    if (!(v > 0) || !std::isfinite(v)) throw Error("camera focal lengths must be finite and positive");
+  if (!std::isfinite(c.cx) || !std::isfinite(c.cy)) throw Error("camera principal point is not finite");
+  if (!(c.near > 0) || !std::isfinite(c.near)) throw Error("camera near plane must be finite and positive");
+  if (!c.world_to_camera.allFinite()) throw Error("world_to_camera is not finite");
+  const Eigen::Matrix3d R = c.world_to_camera.topLeftCorner<3, 3>();
+  if ((R * R.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-4 || R.determinant() < 0 ||
+      (c.world_to_camera.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-9)
+    throw Error("world_to_camera must be a rigid transform (a rotation and a translation)");
+}
 
 namespace {
 
@@ -67,9 +64,9 @@ struct Prepared {
 
 Prepared prepare(const GaussianView& gaussians, const PinholeCamera& camera, const RenderOptions& options,
                  std::size_t extra_per_gaussian) {
-  const int threads = worker_count(options);
+  const int threads = thread_count(options.threads);
   check_sizes(gaussians);
-  check_camera(camera, options);
+  check_options(camera, options);
   const std::size_t n = gaussians.size(), pixels = std::size_t(camera.width) * camera.height;
   // Per Gaussian: projected (10 floats, two extents), its packed copy for blending (64 bytes),
   // a depth key, a depth-order index and a tile box; per pixel the output channels; per tile
@@ -121,7 +118,7 @@ GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const
   check_image_gradient(d_alpha, pixels, "alpha");
   check_image_gradient(d_depth, pixels, "depth");
   // Per thread, the projected gradients; once, the Gaussians' own.
-  const int threads = worker_count(options);
+  const int threads = thread_count(options.threads);
   const std::size_t extra = sizeof(float) * (std::size_t(threads) * splat::kProjectedGrads + 11 +
                                              3 * std::size_t(gaussians.coefficients()));
   Prepared p = prepare(gaussians, camera, options, extra);

@@ -48,6 +48,11 @@ struct PinholeCamera {
   double near = 0.01;  // metres; Gaussians whose centre is nearer are culled
 };
 
+// Throws drape::Error for a camera no image can come from: a size outside 1 to 16384, focal
+// lengths, principal point or near plane that are not finite (or not positive), a
+// world_to_camera that is not rigid.
+void check_camera(const PinholeCamera& camera);
+
 struct RenderOptions {
   Eigen::Vector3f background = Eigen::Vector3f::Zero();
   // 3DGS's 0.3-pixel dilation alone, or (antialiased) with the opacity scaled by
