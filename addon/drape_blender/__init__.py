@@ -1,5 +1,5 @@
-"""Drape for Blender: import avatars, rigs and BVH motion, and bake the latent dynamics of an
-avatar into keyframed custom properties. UI and glue only; the numbers come from Drape's core,
+"""Drape for Blender: import avatars, rigs and BVH motion, bake the latent dynamics of an
+avatar into keyframed custom properties, and render the decoded avatars in the scene's renders. UI and glue only; the numbers come from Drape's core,
 shipped inside this add-on (drape/)."""
 
 bl_info = {
@@ -12,9 +12,9 @@ bl_info = {
     "category": "Animation",
 }
 
-from . import operators, panel, properties  # noqa: E402  (bl_info must come first for Blender 3.4)
+from . import avatar_layer, operators, panel, properties, render_operators  # noqa: E402  (bl_info first for 3.4)
 
-_modules = (properties, operators, panel)
+_modules = (properties, operators, render_operators, avatar_layer, panel)
 
 
 def register():

@@ -38,6 +38,30 @@ def _quaternion(m):
     return (q.w, q.x, q.y, q.z)
 
 
+def _pose_order(armature_obj, bones):
+    """Where each of `bones` sits in pose.bones (which foreach_get reads in its own order)."""
+    position = {pb.name: i for i, pb in enumerate(armature_obj.pose.bones)}
+    return np.array([position[b.name] for b in bones])
+
+
+def _joint_matrices(local, world, order):
+    """(frames, bones, 4, 4) world-space joint transforms in rig axes, from pose.bones' matrices
+    as foreach_get reads them (flat, column-major) and the armature's world matrices."""
+    local = local.reshape(len(local), -1, 4, 4).transpose(0, 1, 3, 2)[:, order]
+    return axes.transforms_from_blender(world[:, None] @ local.astype(np.float64))
+
+
+def current_motion(armature_eval, rig, frame_time: float):
+    """A one-frame Motion of an evaluated armature's pose as it stands (in a render's
+    depsgraph: at the frame being rendered)."""
+    bones = bone_order(armature_eval.original)
+    local = np.empty((1, len(bones) * 16), dtype=np.float32)
+    armature_eval.pose.bones.foreach_get("matrix", local[0])
+    world = np.array(armature_eval.matrix_world, dtype=np.float64)[None]
+    return _core.motion_from_joint_matrices(rig, _joint_matrices(local, world, _pose_order(armature_eval, bones)),
+                                            frame_time)
+
+
 class PoseSampler:
     """Evaluates the scene at given (possibly fractional) frames and records the armature's
     world-space bone transforms, a few frames per call so a modal operator stays responsive.
@@ -50,9 +74,7 @@ class PoseSampler:
         self.scene, self.armature = scene, armature_obj
         self.frames = np.asarray(frames, dtype=np.float64)
         self.bones = bone_order(armature_obj)
-        # pose.bones has its own order; foreach_get reads in that order, column-major.
-        position = {pb.name: i for i, pb in enumerate(armature_obj.pose.bones)}
-        self.permutation = np.array([position[b.name] for b in self.bones])
+        self.permutation = _pose_order(armature_obj, self.bones)
         self.local = np.empty((len(self.frames), len(self.bones) * 16), dtype=np.float32)
         self.world = np.empty((len(self.frames), 4, 4))
         self.done = 0
@@ -87,6 +109,5 @@ class PoseSampler:
         self.scene.frame_set(self.frame_before[0], subframe=self.frame_before[1])
 
     def motion(self, rig, frame_time: float):
-        local = self.local.reshape(len(self.frames), -1, 4, 4).transpose(0, 1, 3, 2)[:, self.permutation]
-        world = self.world[:, None] @ local.astype(np.float64)
-        return _core.motion_from_joint_matrices(rig, axes.transforms_from_blender(world), frame_time)
+        return _core.motion_from_joint_matrices(rig, _joint_matrices(self.local, self.world, self.permutation),
+                                                frame_time)

@@ -1,8 +1,9 @@
 """The avatar's panel, in two places: the Drape tab of the 3D view's sidebar and the Object tab
-of the Properties editor. It shows the avatar's file, the bake settings and the Bake button."""
+of the Properties editor. It shows the avatar's file, the bake settings and the Bake button,
+and the scene's avatar rendering."""
 import bpy
 
-from . import scene_import
+from . import avatar_layer, scene_import
 
 
 def draw_avatar(layout, avatar):
@@ -34,6 +35,21 @@ def draw_avatar(layout, avatar):
     layout.operator("drape.import_motion", icon="ARMATURE_DATA")
 
 
+def draw_rendering(layout, scene):
+    box = layout.box()
+    box.label(text="Final renders")
+    settings = scene.drape_render
+    if settings.layer_image is None:
+        box.operator("drape.setup_render", icon="RENDER_STILL")
+        return
+    box.label(text=f"Layer: {settings.layer_image.name}", icon="IMAGE_DATA")
+    box.prop(settings, "samples")
+    box.prop(settings, "use_occluders")
+    box.operator("drape.setup_render", text="Set Up Again", icon="FILE_REFRESH")
+    if avatar_layer.last_error:
+        box.label(text=avatar_layer.last_error, icon="ERROR")
+
+
 class DRAPE_PT_sidebar(bpy.types.Panel):
     bl_label = "Drape Avatar"
     bl_space_type = "VIEW_3D"
@@ -47,6 +63,7 @@ class DRAPE_PT_sidebar(bpy.types.Panel):
             self.layout.operator("drape.import_avatar", icon="IMPORT")
         else:
             draw_avatar(self.layout, avatar)
+            draw_rendering(self.layout, context.scene)
 
 
 class DRAPE_PT_object(bpy.types.Panel):

@@ -1,5 +1,6 @@
 """Settings stored on Blender data (never on the bpy module): an avatar object's file, its
-armature and mesh, the bake settings, and the range the last bake covered."""
+armature and mesh, the bake settings, and the range the last bake covered; a scene's settings
+for rendering its avatars."""
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
@@ -60,11 +61,26 @@ class DrapeAvatarSettings(bpy.types.PropertyGroup):
         return {"REST": "rest", "BANK": f"bank:{self.bank_row}", "SEED": f"seed:{self.seed}"}[self.init]
 
 
+class DrapeRenderSettings(bpy.types.PropertyGroup):
+    layer_image: PointerProperty(name="Avatar layer", type=bpy.types.Image,
+                                 description="The image each final render fills with the scene's avatars, which the "
+                                             "compositor lays over the render (set by Set Up Avatar Rendering)")
+    samples: IntProperty(name="Samples", default=2, min=1, max=4,
+                         description="Rays per pixel side for the avatar layer: meshes in front of an avatar cut it "
+                                     "with edges this many times finer than a pixel")
+    use_occluders: BoolProperty(name="Hidden by meshes", default=True,
+                                description="Hide the avatars where the scene's meshes stand in front of them")
+
+
 def register():
     bpy.utils.register_class(DrapeAvatarSettings)
+    bpy.utils.register_class(DrapeRenderSettings)
     bpy.types.Object.drape = PointerProperty(type=DrapeAvatarSettings)
+    bpy.types.Scene.drape_render = PointerProperty(type=DrapeRenderSettings)
 
 
 def unregister():
+    del bpy.types.Scene.drape_render
     del bpy.types.Object.drape
+    bpy.utils.unregister_class(DrapeRenderSettings)
     bpy.utils.unregister_class(DrapeAvatarSettings)

@@ -1,6 +1,7 @@
 """Avatar files and the latent dynamics rollout, over the core."""
 from __future__ import annotations
 
+import json
 import os
 import re
 from dataclasses import dataclass
@@ -150,6 +151,11 @@ class AvatarModel:
     @property
     def trained(self) -> bool:
         return self.provenance.trained
+
+    @property
+    def decoder_latent_dim(self) -> int:
+        """The size of the z the decoder reads."""
+        return json.loads(self.require_gaussians().model.config_json)["latent_dim"]
 
     def require_dynamics(self) -> Dynamics:
         """The dynamics model, or a DrapeError when the file holds none."""

@@ -59,6 +59,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--format", choices=["png", "exr"], default="png", help="png (RGBA) or exr (RGBA + depth layers)")
     p.add_argument("--animation", default=None, help="also write an animation of the frames: .gif, or .mp4 (ffmpeg)")
     p.add_argument("--latents", default=None, help="z from a bake (.npz or .npy) instead of the dynamics' rollout")
+    p.add_argument("--samples", type=int, default=1,
+                   help="rays per pixel side, filtered down (1-4; the Blender add-on's default is 2)")
     p.add_argument("--groups", default=None, help="joint groups of the motion for retargeting (default: auto)")
     p.add_argument("--threads", type=int, default=0, help="threads (default: all)")
     _add_gains(p)

@@ -20,7 +20,8 @@ import numpy as np
 from . import _core
 from .avatar import AvatarModel
 from .motion import in_joint_order, joint_groups, read_bvh
-from .rendering import render_gaussians, write_image
+from .rendering import write_image
+from .scene_layer import render_layer
 
 FRAMES_PER_CALL = 8  # frames decoded per call into the core: bounds the Gaussians held at once
 
@@ -103,8 +104,7 @@ def cameras_for(spec: str, motion: _core.Motion, rig: _core.Rig, width: int | No
 
 def latents_for(avatar: AvatarModel, motion: _core.Motion, path: str | None, **gains) -> np.ndarray:
     """(frames, d_z): a bake's z (.npz with z, or .npy) or the dynamics' rollout over the motion."""
-    d = avatar.gaussian_model
-    latent_dim = json.loads(d.config_json)["latent_dim"]
+    latent_dim = avatar.decoder_latent_dim
     if path is None:
         return avatar.require_dynamics().rollout(motion, **gains).z
     try:
@@ -121,8 +121,9 @@ def latents_for(avatar: AvatarModel, motion: _core.Motion, path: str | None, **g
 
 
 def render_motion(avatar: AvatarModel, motion: _core.Motion, z: np.ndarray, views: list, out: Path, fmt: str = "png",
-                  background=(0.0, 0.0, 0.0), threads: int = 0, progress=print) -> list:
-    """Renders every frame to out/frame_NNNN.png (or .exr); returns the paths."""
+                  samples: int = 1, threads: int = 0, progress=print) -> list:
+    """Renders every frame to out/frame_NNNN.png (or .exr), `samples` x `samples` rays per
+    pixel (scene_layer.render_layer); returns the paths."""
     gaussians = avatar.require_gaussians()
     out.mkdir(parents=True, exist_ok=True)
     paths, started = [], time.perf_counter()
@@ -131,8 +132,8 @@ def render_motion(avatar: AvatarModel, motion: _core.Motion, z: np.ndarray, view
         g = gaussians.posed(motion, z, threads=threads, first=first, count=count)
         for k in range(count):
             f = first + k
-            image = render_gaussians(g["means"][k], g["rotations"][k], g["scales"][k], g["opacities"][k], g["sh"][k],
-                                     views[f], background=background, threads=threads)
+            frame = {name: g[name][k] for name in ("means", "rotations", "scales", "opacities", "sh")}
+            image = render_layer(frame, views[f], samples=samples, threads=threads)
             path = out / f"frame_{f:04d}.{fmt}"
             write_image(path, image)
             paths.append(path)
@@ -191,7 +192,8 @@ def render_command(args, progress=print) -> dict:
                     pose_response=args.pose_response)
     views = cameras_for(args.camera, motion, avatar.rig, width, height)
     out = Path(args.out)
-    paths = render_motion(avatar, motion, z, views, out, fmt=args.format, threads=args.threads, progress=progress)
+    paths = render_motion(avatar, motion, z, views, out, fmt=args.format, samples=args.samples, threads=args.threads,
+                          progress=progress)
     if args.animation:
         if args.format != "png":
             raise _core.DrapeError("an animation is made from PNG frames: drop --format exr or --animation")

@@ -1,0 +1,80 @@
+"""An avatar's Gaussians at the frame a depsgraph stands at: the pose of its evaluated armature
+(constraints, drivers and NLA included) and z from its baked drape_z F-curves at that frame
+(hand edits count), decoded and skinned by the core. Frames the bake does not cover are
+refused, not guessed."""
+import os
+
+import bpy
+import numpy as np
+
+from . import animation, armature
+from .core import DrapeError, avatar as drape_avatar, motion as drape_motion
+from .properties import LATENT_PROPERTY
+
+_models = {}  # avatar file -> (its modification time, AvatarModel): one read per file and change
+
+
+def model_of(avatar_obj):
+    """The avatar file's model (read once, again when the file changes)."""
+    s = avatar_obj.drape
+    if not s.filepath:
+        raise DrapeError(f"avatar '{avatar_obj.name}' has no avatar file set")
+    path = bpy.path.abspath(s.filepath)
+    try:
+        stamp = os.stat(path).st_mtime_ns
+    except OSError as e:
+        raise DrapeError(f"avatar '{avatar_obj.name}': cannot read {path} ({e.strerror})") from None
+    cached = _models.get(path)
+    if cached is None or cached[0] != stamp:
+        cached = _models[path] = (stamp, drape_avatar.load(path))
+    return cached[1]
+
+
+def baked_latent(avatar_obj, frame: float, latent_dim: int) -> np.ndarray:
+    """z at `frame` as the baked curves give it."""
+    s = avatar_obj.drape
+    if not s.has_bake():
+        raise DrapeError(f"avatar '{avatar_obj.name}' has no baked latents: bake it (Drape > Bake) before rendering")
+    if not s.baked_start - 1e-4 <= frame <= s.baked_end + 1e-4:
+        raise DrapeError(f"frame {frame:g} of avatar '{avatar_obj.name}' is not baked (the bake covers frames "
+                         f"{s.baked_start:g} to {s.baked_end:g}); bake the range you render")
+    z = np.empty(latent_dim, dtype=np.float32)
+    for i in range(latent_dim):
+        curve = animation.find_fcurve(avatar_obj, f'["{LATENT_PROPERTY}"]', i)
+        if curve is None:
+            raise DrapeError(f"avatar '{avatar_obj.name}': the baked curve {LATENT_PROPERTY}[{i}] is missing; bake again")
+        z[i] = curve.evaluate(frame)
+    if not np.isfinite(z).all():
+        raise DrapeError(f"avatar '{avatar_obj.name}': the baked z at frame {frame:g} is not finite")
+    return z
+
+
+def own_meshes(avatar_obj):
+    """The avatar's template mesh and every mesh its armature deforms (not occluders of it)."""
+    s = avatar_obj.drape
+    meshes = {s.mesh} if s.mesh is not None else set()
+    if s.armature is not None:
+        meshes.update(o for o in s.armature.children if o.type == "MESH")
+    return meshes
+
+
+def posed(avatar_obj, depsgraph, frame: float) -> dict:
+    """One frame's world-space Gaussians (rig axes) of the avatar: means, rotations, scales,
+    opacities, sh, as numpy arrays."""
+    s = avatar_obj.drape
+    if s.armature is None:
+        raise DrapeError(f"avatar '{avatar_obj.name}' has no armature")
+    model = model_of(avatar_obj)
+    gaussians = model.require_gaussians()
+    scale = np.array(s.armature.matrix_world.to_scale())
+    if np.abs(scale - 1).max() > 1e-4:
+        raise DrapeError(f"avatar '{avatar_obj.name}' is scaled ({', '.join(f'{v:g}' for v in scale)}): Gaussian "
+                         "avatars render at the size they were captured; set the scale of the avatar and its "
+                         "armature to 1")
+    arm = s.armature.evaluated_get(depsgraph)
+    # One frame: the decoder's pose input reads rotations and the root, no time differences.
+    motion = armature.current_motion(arm, armature.rig_from_armature(s.armature), 1.0 / 30.0)
+    motion = drape_motion.in_joint_order(motion, model.rig.joint_names)
+    z = baked_latent(avatar_obj, frame, model.decoder_latent_dim)
+    g = gaussians.posed(motion, z[None], count=1)
+    return {k: g[k][0] for k in ("means", "rotations", "scales", "opacities", "sh")}
