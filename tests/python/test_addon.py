@@ -7,6 +7,7 @@ import shutil
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from conftest import MOCAP, RIGS, ROOT
@@ -100,3 +101,72 @@ def test_the_interactive_bake_cancels_with_esc_and_is_one_undo_step(addon_zip, e
     result = json.loads(lines[-1][len("DRAPE-RESULT "):])
     assert result == {"modal_bake_keys": result["modal_bake_keys"], "esc_kept_bake": True,
                       "undo_removed_bake": True, "redo_restored_bake": True}
+
+
+AVATAR = ROOT / "examples" / "drape-avatar.glb"
+
+
+@pytest.fixture(scope="module")
+def short_walk(tmp_path_factory):
+    """The first 24 frames of Drape's walk, on the shipped avatar's own skeleton."""
+    import drape
+    from drape import procedural
+    walk = procedural.walk_turn_stop(fps=30.0)
+    n = 24
+    clip = drape._core.Motion(list(walk.joint_names), walk.parents, walk.offsets, walk.rotations[:n],
+                              walk.translations[:n], walk.frame_time)
+    path = tmp_path_factory.mktemp("walk") / "walk24.bvh"
+    drape.write_bvh(path, clip)
+    return path
+
+
+def _png(path):
+    from PIL import Image
+    with Image.open(path) as im:
+        return np.asarray(im.convert("RGBA"), dtype=np.float32) / 255
+
+
+@pytest.mark.parametrize("host", HOSTS)
+def test_avatar_renders_in_the_scene_with_meshes_shadows_and_the_cli_pixels(host, addon_zip, short_walk, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    result = run_in_blender(host, "check_render.py",
+                            {"zip": addon_zip, "avatar": str(AVATAR), "motion": str(short_walk), "out": str(out)},
+                            tmp_path)
+    # Blender's projection of known points, through every sensor fit, shift and pixel aspect.
+    assert max(result["camera_pixel_error"].values()) < 1e-3, result["camera_pixel_error"]
+    assert "perspective" in result["ortho"]
+    # The cube hides the legs behind it, the avatar the wall behind it.
+    hidden = result["cube_hides_legs"]
+    assert hidden["pixels"] > 100 and hidden["layer_alpha_max"] < 0.02 and hidden["composite_still_blue"] > 0.99, hidden
+    over = result["avatar_hides_wall"]
+    assert over["pixels"] > 500 and over["composite_green"] < 0.01, over
+    # The composite is the core's layer over the scene's own render (8-bit rounding apart).
+    assert result["composite_vs_core"]["max"] <= 3 and result["composite_vs_core"]["mean"] < 0.5, result
+    assert result["animation_vs_frame"] == 0
+    assert result["edited_key_change"] > 0.5
+    assert "not baked" in result["unbaked"] and result["unbaked_left_no_file"]
+    assert result["shadow"]["pixels_darker"] > 200 and not result["shadow"]["proxy_seen_by_camera"], result["shadow"]
+
+    # `drape render` gives the avatar the same pixels for the same camera and latents.
+    frames = tmp_path / "cli"
+    r = subprocess.run([sys.executable, "-m", "drape", "render", str(AVATAR), str(short_walk), "--out", str(frames),
+                        "--camera", str(out / "camera.json"), "--latents", str(out / "latents.npz"), "--samples", "2"],
+                       capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    cli = _png(frames / f"frame_{result['layer_motion_frame']:04d}.png")
+    blender = _png(out / "layer.png")
+    weight = np.maximum(cli[..., 3:], blender[..., 3:])
+    difference = np.abs(cli * np.concatenate([cli[..., 3:]] * 3 + [np.ones_like(weight)], axis=2) -
+                        blender * np.concatenate([blender[..., 3:]] * 3 + [np.ones_like(weight)], axis=2))
+    assert blender[..., 3].sum() > 1000
+    assert difference.max() < 4 / 255 and difference.mean() < 0.2 / 255, (difference.max() * 255, difference.mean() * 255)
+
+    if host == "blender-3.4":  # the farm command on the saved shot gives F12's frame
+        profile = tmp_path / "profile"
+        env = dict(os.environ, BLENDER_USER_SCRIPTS=str(profile / "scripts"),
+                   BLENDER_USER_CONFIG=str(profile / "config"))
+        r = subprocess.run(["blender", "-b", str(out / "shot.blend"), "--addons", "drape_blender", "-a"],
+                           capture_output=True, text=True, timeout=600, env=env)
+        assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
+        assert np.array_equal(_png(out / "cli_0010.png"), _png(out / "composite.png"))
