@@ -1,5 +1,7 @@
-"""The Blender half of `make demo`, run in the bpy module: the example avatar walks Drape's
-default motion with its latent baked, saved as a .blend, and a strip of rendered frames.
+"""The Blender half of `make demo`, run in the bpy module (background Blender): the shipped
+Gaussian avatar walks Drape's default motion through a small set (a floor, a sun, a pillar it
+passes behind), its latent baked by the add-on, rendered through the add-on's avatar layer
+(hidden by the pillar, casting its shadow on the floor) as frames; the baked shot is saved.
 
     .venv/bin/python examples/demo_scene.py -- '{"zip": ..., "avatar": ..., "motion": ..., "out": ..., "gains": {...}}'
 """
@@ -16,10 +18,11 @@ os.environ.update(BLENDER_USER_RESOURCES=profile, BLENDER_USER_SCRIPTS=os.path.j
                   BLENDER_USER_CONFIG=os.path.join(profile, "config"))
 
 import bpy  # noqa: E402
-import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from stage import add_stage  # noqa: E402
+
+FIRST, LAST, STEP = 40, 256, 4  # the walk forward, the turn and the walk past the pillar
 
 bpy.ops.wm.read_factory_settings(use_empty=True)
 bpy.ops.extensions.package_install_files(filepath=a["zip"], repo="user_default", enable_on_install=True)
@@ -30,27 +33,44 @@ avatar = bpy.context.view_layer.objects.active
 bpy.ops.drape.import_motion(filepath=a["motion"])
 for gain, value in a["gains"].items():
     setattr(avatar.drape, gain, value)
+avatar.drape.frame_start, avatar.drape.frame_end = scene.frame_start, LAST
 bpy.ops.drape.bake(avatar=avatar.name)
 
-camera = add_stage(scene, 240, 320)
+
+
+def painted(obj, rgb):
+    """A diffuse material of colour `rgb` (Cycles reads the node tree, not the viewport colour)."""
+    material = bpy.data.materials.new(obj.name)
+    material.use_nodes = True
+    material.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (*rgb, 1.0)
+    obj.data.materials.append(material)
+
+
+camera = add_stage(scene, 384, 256, world_colour=(0.2, 0.22, 0.25))
+scene.objects["Sun"].data.energy = 2.5
+painted(scene.objects["Floor"], (0.35, 0.35, 0.33))
+camera.data.lens = 38
+camera.location = (-3.0, -8.6, 1.5)
+aim = bpy.data.objects.new("Camera aim", None)
+aim.location = (1.4, -2.6, 0.8)
+scene.collection.objects.link(aim)
+track = camera.constraints.new("TRACK_TO")  # a constraint: the avatar layer reads the evaluated camera
+track.target, track.track_axis, track.up_axis = aim, "TRACK_NEGATIVE_Z", "UP_Y"
+bpy.ops.mesh.primitive_cylinder_add(radius=0.22, depth=2.4, location=(0.75, -4.75, 1.2))
+pillar = bpy.context.active_object
+pillar.name = "Pillar"
+painted(pillar, (0.6, 0.3, 0.1))
+scene.view_settings.view_transform, scene.view_settings.look = "Standard", "None"
+bpy.ops.drape.setup_render()
+
+frames_dir = os.path.join(a["out"], "shot")
+os.makedirs(frames_dir, exist_ok=True)
+scene.frame_start, scene.frame_end, scene.frame_step = FIRST, LAST, STEP
+scene.render.filepath = os.path.join(frames_dir, "frame_")
+scene.render.image_settings.file_format = "PNG"
+bpy.ops.render.render(animation=True)
 blend = os.path.join(a["out"], "drape-demo.blend")
 bpy.ops.wm.save_as_mainfile(filepath=blend)
-
-# A strip of six frames, the camera following the pelvis from the front-left.
-arm = avatar.drape.armature
-frames = np.linspace(scene.frame_start, scene.frame_end, 6).round().astype(int)
-images = []
-for k, f in enumerate(frames):
-    scene.frame_set(int(f))
-    hips = arm.matrix_world @ arm.pose.bones["hips"].head
-    heading = math.radians(-30)
-    camera.location = (hips.x + 3.2 * math.sin(heading), hips.y - 3.2 * math.cos(heading), 1.1)
-    camera.rotation_euler = (math.radians(87), 0, heading)
-    scene.render.filepath = os.path.join(tempfile.mkdtemp(), f"frame{k}.png")
-    bpy.ops.render.render(write_still=True)
-    image = bpy.data.images.load(scene.render.filepath)
-    pixels = np.array(image.pixels[:], dtype=np.float32).reshape(image.size[1], image.size[0], 4)
-    images.append(pixels[::-1])
-strip = np.concatenate(images, axis=1)
-np.save(os.path.join(a["out"], "avatar-strip.npy"), strip)
-print(json.dumps({"blend": blend, "frames": [int(f) for f in frames]}))
+frames = list(range(FIRST, LAST + 1, STEP))
+print(json.dumps({"blend": blend, "frames_dir": frames_dir, "frames": frames, "fps": 30 / STEP,
+                  "trained": avatar.drape.trained, "heading_deg": math.degrees(camera.matrix_world.to_euler().z)}))

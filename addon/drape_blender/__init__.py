@@ -1,6 +1,7 @@
 """Drape for Blender: import avatars, rigs and BVH motion, bake the latent dynamics of an
-avatar into keyframed custom properties, and render the decoded avatars in the scene's renders. UI and glue only; the numbers come from Drape's core,
-shipped inside this add-on (drape/)."""
+avatar into keyframed custom properties, and render the decoded avatars in the scene's
+renders. UI and glue only; the numbers come from Drape's core, shipped inside this add-on
+(drape/)."""
 
 bl_info = {
     "name": "Drape",

@@ -52,10 +52,8 @@ def run_demo(out_dir: str, model_path: str | None = None, stiffness: float = 1.0
         outputs.update(render_avatar_walk(out, motion_path))
     else:
         print(f"avatar   skipped: {AVATAR} is missing (make example-avatar makes it)")
-    if model.rig is None:
-        print("blender  skipped: the avatar file holds no rig to put in a scene")
-    else:
-        outputs.update(_blender_scene(out, model_path, motion_path, model.trained,
+    if AVATAR.exists():
+        outputs.update(_blender_scene(out, motion_path,
                                       {"stiffness": stiffness, "damping": damping, "pose_response": pose_response}))
     return outputs
 
@@ -70,7 +68,7 @@ def render_avatar_walk(out: Path, motion_path: Path, size: int = 320) -> dict:
     frames = out / "avatar-frames"
     gif = out / "avatar-walk.gif"
     args = SimpleNamespace(avatar=str(AVATAR), motion=str(motion_path), out=str(frames), camera="front",
-                           resolution=(size, size), format="png", animation=None, latents=None, groups=None,
+                           resolution=(size, size), format="png", animation=None, latents=None, groups=None, samples=1,
                            threads=0, stiffness=1.0, damping=1.0, pose_response=1.0)
     result = render_command(args, progress=lambda line: print(f"\rrender   {line}", end="", flush=True))
     print()
@@ -103,51 +101,51 @@ def _avatar_strip(path: Path, frames: list, trained: bool, count: int = 6) -> No
     plt.close(fig)
 
 
-def _blender_scene(out: Path, model_path: str, motion_path: Path, trained: bool, gains: dict) -> dict:
-    """The same walk in Blender (the bpy module) through the add-on: a baked .blend and a
-    strip of rendered frames."""
+def _blender_scene(out: Path, motion_path: Path, gains: dict) -> dict:
+    """The shipped avatar walking the same motion in a small Blender set, through the add-on in
+    background Blender (examples/demo_scene.py): frames, a GIF and a strip, and the baked .blend."""
     import json
     import subprocess
     import sys
 
+    from .render_avatar import write_animation
+
     if not ADDON_ZIP.exists():
         print(f"blender  skipped: {ADDON_ZIP} is missing (make build makes it)")
         return {}
-    args = json.dumps({"zip": str(ADDON_ZIP), "avatar": str(model_path), "motion": str(motion_path), "out": str(out),
+    args = json.dumps({"zip": str(ADDON_ZIP), "avatar": str(AVATAR), "motion": str(motion_path), "out": str(out),
                        "gains": gains})
     r = subprocess.run([sys.executable, str(ROOT / "examples" / "demo_scene.py"), "--", args], capture_output=True,
                        text=True, timeout=1200)
     lines = [l for l in r.stdout.splitlines() if l.startswith("{")]
     if r.returncode != 0 or not lines:
         raise RuntimeError(f"the Blender demo scene failed:\n{(r.stdout + r.stderr)[-3000:]}")
-    scene = json.loads(lines[-1])
-    strip_path = out / "avatar.png"
-    _save_strip(strip_path, np.load(out / "avatar-strip.npy"), scene["frames"], trained)
-    (out / "avatar-strip.npy").unlink()
-    print(f"blender  {scene['blend']} (baked; open it in Blender 4.5 or later with the add-on installed)")
-    print(f"frames   {strip_path}")
-    return {"blend": scene["blend"], "frames": str(strip_path)}
+    shot = json.loads(lines[-1])
+    paths = [Path(shot["frames_dir"]) / f"frame_{f:04d}.png" for f in shot["frames"]]
+    gif = out / "blender-shot.gif"
+    write_animation(paths, str(gif), shot["fps"], shot["trained"])
+    strip = out / "blender-shot.png"
+    _shot_strip(strip, paths, shot["trained"])
+    print(f"blender  {shot['blend']} (baked and set up for rendering; open it in Blender with the add-on)")
+    print(f"shot     {shot['frames_dir']} ({len(paths)} frames), {gif}, {strip}")
+    return {"blend": shot["blend"], "shot_gif": str(gif), "shot_strip": str(strip)}
 
 
-def _save_strip(path: Path, strip: np.ndarray, frames: list, trained: bool) -> None:
-    import matplotlib
+def _shot_strip(path: Path, frames: list, trained: bool, count: int = 4) -> None:
+    from PIL import Image, ImageDraw
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=(strip.shape[1] / 100, strip.shape[0] / 100 + 0.6))
-    ax = fig.add_axes([0, 0, 1, strip.shape[0] / (strip.shape[0] + 60)])
-    ax.imshow(np.clip(strip[..., :3], 0, 1))  # the PNGs hold display values already
-    ax.axis("off")
-    width = strip.shape[1] / len(frames)
-    for k, f in enumerate(frames):
-        ax.text((k + 0.5) * width, 12, f"frame {f}", ha="center", va="top", fontsize=8)
-    title = "The example avatar walking Drape's default motion in Blender (latent baked by the add-on)"
-    if not trained:
-        title += "; its dynamics are UNTRAINED"
-    fig.suptitle(title, fontsize=9, color="black" if trained else "firebrick", y=0.99)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    picks = [frames[k] for k in np.linspace(0, len(frames) - 1, count).round().astype(int)]
+    images = [Image.open(p).convert("RGB") for p in picks]
+    w, h = images[0].size
+    strip = Image.new("RGB", (w * count, h + 22), (255, 255, 255))
+    draw = ImageDraw.Draw(strip)
+    title = "Drape's Gaussian avatar in a Blender scene: behind the pillar, its shadow on the floor"
+    draw.text((6, 5), title if trained else title + " (UNTRAINED avatar)", fill=(0, 0, 0) if trained else (200, 40, 30))
+    for k, (p, im) in enumerate(zip(picks, images)):
+        strip.paste(im, (k * w, 22))
+        draw.text((k * w + 6, 26), p.stem.replace("_", " "), fill=(255, 255, 255))
+        im.close()
+    strip.save(path)
 
 
 def _plot(path: Path, result, distance: np.ndarray, trained: bool, model_name: str) -> None:

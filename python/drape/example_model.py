@@ -87,7 +87,8 @@ def make_trained_example(path: os.PathLike | str, workdir: os.PathLike | str, ch
 
 AVATAR_MOTIONS = ("spin_stop", "circle_walk")   # the shipped avatar trains on these
 HELD_OUT_MOTIONS = ("walk_turn_stop",)          # and is evaluated on this one as well
-AVATAR_ITERATIONS = 2000
+AVATAR_ITERATIONS = 4000
+AVATAR_GARMENT_WEIGHT = 1.0   # the skirt's simulated shape as a term (docs/avatar-evaluation.md)
 # walk_turn_stop walks 4 m: its ring stands wider so that no camera is inside the performance.
 RING_RADIUS = {"walk_turn_stop": 6.5}
 
@@ -121,7 +122,7 @@ def make_avatar_example(path: os.PathLike | str, workdir: os.PathLike | str, cha
 
     folders = avatar_captures(workdir, character, AVATAR_MOTIONS, progress)
     return training.train_avatar_file(
-        [str(f) for f in folders], os.fspath(path), config="small", schedule=training.Schedule(iterations=iterations),
+        [str(f) for f in folders], os.fspath(path), config="small", schedule=training.Schedule(iterations=iterations, garment=AVATAR_GARMENT_WEIGHT),
         checkpoint=os.path.join(os.fspath(workdir), "avatar.ckpt"), command=f"python3 -m drape example-model --avatar --out {os.fspath(path)}", progress=progress)
 
 
@@ -140,7 +141,8 @@ def evaluate_avatar_example(report: os.PathLike | str, avatar: os.PathLike | str
     if not baseline.exists():
         progress("training the pose-only baseline")
         training.train_avatar_file(folders[: len(AVATAR_MOTIONS)], str(baseline), config="small",
-                                   schedule=training.Schedule(iterations=AVATAR_ITERATIONS, pose_only=True),
+                                   schedule=training.Schedule(iterations=AVATAR_ITERATIONS, pose_only=True,
+                                                                    garment=AVATAR_GARMENT_WEIGHT),
                                    dynamics=os.fspath(avatar), checkpoint=str(baseline) + ".ckpt", progress=progress)
     results, pictures = evaluation.evaluate(os.fspath(avatar), folders, str(baseline), stride=6, progress=progress)
     report = Path(report)

@@ -166,6 +166,8 @@ result["layer_motion_frame"] = FRAME - int(frames[0])
 scene.frame_start = scene.frame_end = FRAME
 scene.render.filepath = "//cli_"
 bpy.ops.wm.save_as_mainfile(filepath=os.path.join(out, "shot.blend"))
+scene.frame_start = scene.frame_end = int(frames[-1]) + 6  # and a shot past the bake's end
+bpy.ops.wm.save_as_mainfile(filepath=os.path.join(out, "unbaked.blend"))
 scene.frame_start, scene.frame_end = int(frames[0]), int(frames[-1])
 
 # 6. Shadows: a lit floor, the proxy casting the avatar's shadow and unseen by the camera.

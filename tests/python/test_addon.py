@@ -162,11 +162,28 @@ def test_avatar_renders_in_the_scene_with_meshes_shadows_and_the_cli_pixels(host
     assert blender[..., 3].sum() > 1000
     assert difference.max() < 4 / 255 and difference.mean() < 0.2 / 255, (difference.max() * 255, difference.mean() * 255)
 
-    if host == "blender-3.4":  # the farm command on the saved shot gives F12's frame
+    if host == "blender-3.4":  # the README's farm commands on the saved shot give F12's frame
         profile = tmp_path / "profile"
         env = dict(os.environ, BLENDER_USER_SCRIPTS=str(profile / "scripts"),
                    BLENDER_USER_CONFIG=str(profile / "config"))
-        r = subprocess.run(["blender", "-b", str(out / "shot.blend"), "--addons", "drape_blender", "-a"],
-                           capture_output=True, text=True, timeout=600, env=env)
-        assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
+        commands = _readme_render_commands()
+        assert len(commands) == 2
+        for command in commands:
+            r = subprocess.run(command, shell=True, cwd=out, capture_output=True, text=True, timeout=600, env=env)
+            assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
         assert np.array_equal(_png(out / "cli_0010.png"), _png(out / "composite.png"))
+        assert np.array_equal(_png(out / "frame_10.png"), _png(out / "composite.png"))
+        # A frame the bake does not cover fails the whole command, and writes no frame.
+        r = subprocess.run(commands[0].replace("shot.blend", "unbaked.blend"), shell=True, cwd=out,
+                           capture_output=True, text=True, timeout=600, env=env)
+        assert r.returncode != 0 and "is not baked" in r.stderr, (r.stdout + r.stderr)[-3000:]
+        assert not list(out.glob("cli_003*.png"))
+
+
+def _readme_render_commands() -> list:
+    """The README's commands that render a saved shot with its avatars."""
+    import re
+    text = (ROOT / "README.md").read_text()
+    lines = [l for b in re.findall(r"```sh\n(.*?)```", text, re.S) for l in b.replace("\\\n", " ").splitlines()]
+    return [l.strip() for l in lines if l.strip().startswith("blender -b shot.blend") and
+            (" -a" in l or "render_frame" in l)]

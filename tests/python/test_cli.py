@@ -107,6 +107,6 @@ def test_demo_writes_latents_a_plot_and_a_baked_blend(tmp_path, example_path):
         pytest.skip("the add-on zip is made by make build")
     r = drape_cli("demo", "--model", example_path, "--out", tmp_path)
     assert r.returncode == 0, r.stderr
-    for name in ("latents.npz", "latents.png", "drape-demo.blend", "avatar.png"):
+    for name in ("latents.npz", "latents.png", "drape-demo.blend", "blender-shot.gif", "blender-shot.png"):
         assert (tmp_path / name).stat().st_size > 0, name
     assert "UNTRAINED" in r.stdout
