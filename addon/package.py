@@ -1,5 +1,5 @@
 """Builds the installable add-on zip: addon/drape_blender with Drape's Python package and the
-compiled core inside it (as drape_blender/drape).
+compiled core inside it (as drape_blender/drape) and the viewport's GLSL (drape_blender/shaders).
 
     python addon/package.py OUT.zip
 """
@@ -17,7 +17,7 @@ def files(folder: pathlib.Path):
 
 
 def main(out: str) -> None:
-    addon, package = ROOT / "addon" / "drape_blender", ROOT / "python" / "drape"
+    addon, package, shaders = ROOT / "addon" / "drape_blender", ROOT / "python" / "drape", ROOT / "shaders"
     if not list(package.glob("_core*.so")):
         sys.exit(f"{package}: no compiled _core module; run `make build` first")
     target = pathlib.Path(out)
@@ -28,6 +28,8 @@ def main(out: str) -> None:
             z.write(path, pathlib.Path("drape_blender") / path.relative_to(addon))
         for path in files(package):
             z.write(path, pathlib.Path("drape_blender") / "drape" / path.relative_to(package))
+        for path in sorted(shaders.glob("*.glsl")):
+            z.write(path, pathlib.Path("drape_blender") / "shaders" / path.name)
     partial.replace(target)
     print(f"wrote {target}")
 

@@ -6,6 +6,7 @@
 #include "bindings.hpp"
 #include "convert.hpp"
 #include "drape/io/image.hpp"
+#include "drape/render/depth_order.hpp"
 #include "drape/render/splat.hpp"
 
 namespace py = pybind11;
@@ -96,6 +97,23 @@ void def_render_call(py::module_& m, const char* name, F&& f, const char* doc, M
 }  // namespace
 
 void bind_render(py::module_& m) {
+  m.def(
+      "back_to_front",
+      [](const FloatArray& means, std::array<float, 3> forward) {
+        check_shape(means, {-1, 3}, "means");
+        const std::span<const float> view(means.data(), std::size_t(means.size()));
+        std::vector<std::uint32_t> order;
+        {
+          py::gil_scoped_release release;
+          order = back_to_front(view, Eigen::Vector3f(forward[0], forward[1], forward[2]));
+        }
+        py::array_t<std::uint32_t> out(py::ssize_t(order.size()));
+        std::copy(order.begin(), order.end(), out.mutable_data());
+        return out;
+      },
+      py::arg("means"), py::arg("forward"),
+      "Indices of the Gaussians from the farthest to the nearest along the unit view direction `forward` "
+      "(the order back-to-front blending draws them in).");
   m.def("write_image", &write_layers, py::arg("path"), py::arg("rgb"), py::arg("alpha") = py::none(),
         py::arg("depth") = py::none(), py::arg("median_depth") = py::none(),
         "Writes a rendered image through OpenImageIO: .png (RGB or RGBA, 8-bit) or .exr (float, with depth layers).");

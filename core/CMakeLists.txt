@@ -32,6 +32,7 @@ add_library(drape_core STATIC
   src/render/project_backward.cpp
   src/render/render.cpp
   src/render/sh_rotation.cpp
+  src/render/depth_order.cpp
   src/scene/occluders.cpp
 )
 # The splat rasterizer's pixel loops are 16 floats wide: one AVX-512 vector where there is one

@@ -13,9 +13,9 @@ bl_info = {
     "category": "Animation",
 }
 
-from . import avatar_layer, operators, panel, properties, render_operators  # noqa: E402  (bl_info first for 3.4)
+from . import avatar_layer, operators, panel, properties, render_operators, viewport  # noqa: E402 (bl_info first)
 
-_modules = (properties, operators, render_operators, avatar_layer, panel)
+_modules = (properties, operators, render_operators, avatar_layer, viewport, panel)
 
 
 def register():

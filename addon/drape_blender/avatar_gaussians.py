@@ -58,14 +58,11 @@ def own_meshes(avatar_obj):
     return meshes
 
 
-def posed(avatar_obj, depsgraph, frame: float) -> dict:
-    """One frame's world-space Gaussians (rig axes) of the avatar: means, rotations, scales,
-    opacities, sh, as numpy arrays."""
+def evaluated_motion(avatar_obj, depsgraph, model):
+    """A one-frame Motion on the avatar file's skeleton: its armature as the depsgraph evaluated it."""
     s = avatar_obj.drape
     if s.armature is None:
         raise DrapeError(f"avatar '{avatar_obj.name}' has no armature")
-    model = model_of(avatar_obj)
-    gaussians = model.require_gaussians()
     scale = np.array(s.armature.matrix_world.to_scale())
     if np.abs(scale - 1).max() > 1e-4:
         raise DrapeError(f"avatar '{avatar_obj.name}' is scaled ({', '.join(f'{v:g}' for v in scale)}): Gaussian "
@@ -74,7 +71,18 @@ def posed(avatar_obj, depsgraph, frame: float) -> dict:
     arm = s.armature.evaluated_get(depsgraph)
     # One frame: the decoder's pose input reads rotations and the root, no time differences.
     motion = armature.current_motion(arm, armature.rig_from_armature(s.armature), 1.0 / 30.0)
-    motion = drape_motion.in_joint_order(motion, model.rig.joint_names)
-    z = baked_latent(avatar_obj, frame, model.decoder_latent_dim)
-    g = gaussians.posed(motion, z[None], count=1)
+    return drape_motion.in_joint_order(motion, model.rig.joint_names)
+
+
+def decode(model, motion, z) -> dict:
+    """The frame's world-space Gaussians (rig axes): means, rotations, scales, opacities, sh."""
+    g = model.require_gaussians().posed(motion, np.asarray(z, np.float32)[None], count=1)
     return {k: g[k][0] for k in ("means", "rotations", "scales", "opacities", "sh")}
+
+
+def posed(avatar_obj, depsgraph, frame: float) -> dict:
+    """The avatar's Gaussians at the depsgraph's pose and the baked z at `frame`."""
+    model = model_of(avatar_obj)
+    model.require_gaussians()
+    motion = evaluated_motion(avatar_obj, depsgraph, model)
+    return decode(model, motion, baked_latent(avatar_obj, frame, model.decoder_latent_dim))

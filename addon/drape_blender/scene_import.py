@@ -50,6 +50,9 @@ def import_avatar(path: str, scene, collection):
     s.trained = model.trained
     s.armature = arm
     s.mesh = meshes[0] if meshes else None
+    if model.gaussian_model is not None:  # the viewport draws the Gaussians the mesh stands in for (eye: show it)
+        for mesh in meshes:
+            mesh.hide_set(True)
     s.frame_start, s.frame_end = scene.frame_start, scene.frame_end
     return avatar
 

@@ -4,11 +4,11 @@
 // (tile, depth) keys.
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <numeric>
 #include <string>
 
 #include "drape/error.hpp"
+#include "drape/render/depth_order.hpp"
 #include "stages.hpp"
 
 namespace drape::splat {
@@ -22,28 +22,13 @@ TileRect tile_rect(float x, float y, int extent_x, int extent_y, int tiles_x, in
 
 namespace {
 
-// Visible Gaussians front to back (ties by index): a stable LSD radix sort on the depths'
-// bits, which order like the depths themselves since every depth is positive (>= near).
+// Visible Gaussians front to back (ties by index).
 std::vector<std::uint32_t> depth_order(const Projected& p) {
-  std::vector<std::uint64_t> keys, swap;
-  keys.reserve(p.visible);
+  std::vector<std::uint32_t> visible;
+  visible.reserve(p.visible);
   for (std::size_t i = 0; i < p.extent_x.size(); ++i)
-    if (p.visible_at(i)) {
-      std::uint32_t bits;
-      std::memcpy(&bits, &p.depth[i], sizeof bits);
-      keys.push_back(std::uint64_t(bits) << 32 | std::uint32_t(i));
-    }
-  swap.resize(keys.size());
-  for (int shift = 32; shift < 64; shift += 8) {
-    std::size_t counts[257] = {};
-    for (std::uint64_t k : keys) ++counts[((k >> shift) & 0xFF) + 1];
-    for (int b = 0; b < 256; ++b) counts[b + 1] += counts[b];
-    for (std::uint64_t k : keys) swap[counts[(k >> shift) & 0xFF]++] = k;
-    keys.swap(swap);
-  }
-  std::vector<std::uint32_t> order(keys.size());
-  for (std::size_t k = 0; k < keys.size(); ++k) order[k] = std::uint32_t(keys[k]);
-  return order;
+    if (p.visible_at(i)) visible.push_back(std::uint32_t(i));
+  return ascending_order(p.depth, visible);
 }
 
 }  // namespace
