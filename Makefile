@@ -81,13 +81,18 @@ $(TRAINED): $(EXAMPLE) python/drape/example_model.py python/drape/latents.py pyt
 	$(VPY) -m drape example-model --trained --out $@ --work $(BUILD)/example-captures
 
 # The add-on pictures in docs/images: screenshots taken in Debian's Blender under a virtual X
-# server, and renders of retargeted clips from the bpy module.
+# server (the viewport's one also prints its redraw times), and renders of retargeted clips from
+# the bpy module.
 SHARED_DATA := $(CURDIR)/../shared/data
 screenshots: build
 	xvfb-run -a -s "-screen 0 1600x900x24" blender --factory-startup --python docs/make_screenshots.py -- \
 	  '{"zip": "$(CURDIR)/$(ADDON_ZIP)", "example": "$(CURDIR)/$(EXAMPLE)", "clip": "$(SHARED_DATA)/mocap/cmu_16_27_walk_turn.bvh", "out": "$(CURDIR)/docs/images"}'
 	$(VPY) docs/make_motion_sheet.py -- \
 	  '{"zip": "$(CURDIR)/$(ADDON_ZIP)", "example": "$(CURDIR)/$(EXAMPLE)", "mocap": "$(SHARED_DATA)/mocap", "rigs": "$(SHARED_DATA)/rigs", "out": "$(CURDIR)/docs/images"}'
+	$(VPY) -c "import drape; from drape import procedural; drape.write_bvh('$(BUILD)/walk.bvh', procedural.walk_turn_stop())"
+	PYTHONPATH=tests/blender xvfb-run -a -s "-screen 0 1280x800x24" blender --factory-startup --python-exit-code 1 \
+	  --python tests/blender/check_viewport.py -- \
+	  '{"zip": "$(CURDIR)/$(ADDON_ZIP)", "avatar": "$(CURDIR)/$(AVATAR)", "motion": "$(CURDIR)/$(BUILD)/walk.bvh", "out": "$(CURDIR)/docs/images"}'
 
 # The committed Gaussian avatar, remade from scratch (about an hour on 2 cores: three captures for
 # appearance, then the dynamics and the avatar trained on two of them).

@@ -40,6 +40,21 @@ def run_in_blender(host, script, args, tmp_path, timeout=900):
     return json.loads(lines[-1][len("DRAPE-RESULT "):])
 
 
+def run_in_blender_ui(script, args, tmp_path, *options):
+    """A script in Debian's Blender's real UI on a virtual X server (Mesa's llvmpipe OpenGL)."""
+    if shutil.which("blender") is None or shutil.which("xvfb-run") is None:
+        pytest.skip("Debian's blender and xvfb are installed by make")
+    profile = tmp_path / "profile"
+    env = dict(os.environ, PYTHONPATH=str(SCRIPTS), BLENDER_USER_SCRIPTS=str(profile / "scripts"),
+               BLENDER_USER_CONFIG=str(profile / "config"))
+    r = subprocess.run(["xvfb-run", "-a", "-s", "-screen 0 1280x800x24", "blender", "--factory-startup", *options,
+                        "--python-exit-code", "1", "--python", str(SCRIPTS / script), "--", json.dumps(args)],
+                       capture_output=True, text=True, timeout=600, env=env, cwd=tmp_path)
+    lines = [l for l in r.stdout.splitlines() if l.startswith("DRAPE-RESULT ")]
+    assert lines, (r.stdout + r.stderr)[-4000:]
+    return json.loads(lines[-1][len("DRAPE-RESULT "):])
+
+
 @pytest.mark.parametrize("host", HOSTS)
 def test_installs_and_imports_the_avatar_and_every_rig(host, addon_zip, example_path, tmp_path):
     result = run_in_blender(host, "check_import.py",
@@ -87,18 +102,8 @@ def test_batch_bake_of_a_saved_shot(addon_zip, example_path, tmp_path):
 
 def test_the_interactive_bake_cancels_with_esc_and_is_one_undo_step(addon_zip, example_path, tmp_path):
     """In Blender's real UI: Debian's Blender on a virtual X server, with simulated key presses."""
-    if shutil.which("blender") is None or shutil.which("xvfb-run") is None:
-        pytest.skip("Debian's blender and xvfb are installed by make")
-    profile = tmp_path / "profile"
-    env = dict(os.environ, PYTHONPATH=str(SCRIPTS), BLENDER_USER_SCRIPTS=str(profile / "scripts"),
-               BLENDER_USER_CONFIG=str(profile / "config"))
-    args = json.dumps({"zip": addon_zip, "example": str(example_path), "clip": str(MOCAP[-1])})
-    r = subprocess.run(["xvfb-run", "-a", "-s", "-screen 0 1280x800x24", "blender", "--factory-startup",
-                        "--enable-event-simulate", "--python", str(SCRIPTS / "check_modal.py"), "--", args],
-                       capture_output=True, text=True, timeout=600, env=env, cwd=tmp_path)
-    lines = [l for l in r.stdout.splitlines() if l.startswith("DRAPE-RESULT ")]
-    assert lines, (r.stdout + r.stderr)[-4000:]
-    result = json.loads(lines[-1][len("DRAPE-RESULT "):])
+    result = run_in_blender_ui("check_modal.py", {"zip": addon_zip, "example": str(example_path),
+                                                  "clip": str(MOCAP[-1])}, tmp_path, "--enable-event-simulate")
     assert result == {"modal_bake_keys": result["modal_bake_keys"], "esc_kept_bake": True,
                       "undo_removed_bake": True, "redo_restored_bake": True}
 
@@ -187,3 +192,16 @@ def _readme_render_commands() -> list:
     lines = [l for b in re.findall(r"```sh\n(.*?)```", text, re.S) for l in b.replace("\\\n", " ").splitlines()]
     return [l.strip() for l in lines if l.strip().startswith("blender -b shot.blend") and
             (" -a" in l or "render_frame" in l)]
+
+
+def test_the_viewport_draws_the_gaussians_depth_tested_and_follows_frames_and_keys(addon_zip, short_walk, tmp_path):
+    """In Debian's Blender's real UI on a virtual X server (Mesa's llvmpipe OpenGL)."""
+    result = run_in_blender_ui("check_viewport.py", {"zip": addon_zip, "avatar": str(AVATAR),
+                                                     "motion": str(short_walk), "out": str(tmp_path)}, tmp_path)
+    assert "llvmpipe" in result["renderer"] or result["renderer"]
+    assert result["avatar_pixels"] > 5000
+    # Where the cube stands in front of the legs the Gaussians do not show; without it they do.
+    assert result["avatar_behind_cube"] > 0.9 * result["cube_pixels"] > 1000, result
+    assert result["avatar_shows_through_cube"] == 0, result
+    assert result["frame_change"] > 1000 and result["edited_key"] > 1000, result
+    assert set(result["redraw_ms"]) == {"0", "16384", "65536", "262144"}
