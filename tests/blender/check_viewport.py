@@ -1,6 +1,7 @@
 """The viewport's Gaussians in Debian's Blender under xvfb-run (llvmpipe OpenGL): drawn where the
 avatar stands, hidden behind a cube in front of its legs, redrawn for a new frame and for an
-edited z key; redraw times for 16k, 65k and 262k Gaussians; a screenshot for the README."""
+edited z key; redraw times for 16k, 65k and 262k Gaussians; a screenshot for the README; and
+F12 in the UI (a render job in its own thread) against the one-frame render call."""
 import math
 import os
 import time
@@ -62,13 +63,18 @@ def changed(a_, b_):
 
 
 def run():
+    """Runs the steps, a timer tick at a time where they wait for Blender (they yield seconds)."""
     try:
-        steps()
+        delay = next(pending)
+        return delay
+    except StopIteration:
+        pass
     except Exception as e:  # noqa: BLE001 (reported to pytest, then quit)
         import traceback
         traceback.print_exc()
         print("DRAPE-FAILED " + repr(e), flush=True)
     bpy.ops.wm.quit_blender()
+    return None
 
 
 def steps():
@@ -130,7 +136,33 @@ def steps():
     result["redraw_ms"] = {str(n): round(t, 1) for n, t in times.items()}
     result["region"] = [region.width, region.height]
     result["renderer"] = __import__("gpu").platform.renderer_get()
+
+    # F12: the same pixels as the one-frame call, the avatar and the cube in front of it.
+    avatar.hide_set(False)
+    cube.hide_set(False)
+    bpy.ops.object.camera_add(location=(0.4, -4.0, 1.0), rotation=(math.radians(88), 0, math.radians(5)))
+    scene.camera = bpy.context.active_object
+    scene.render.engine = "CYCLES"
+    scene.cycles.samples, scene.cycles.use_denoising = 4, False
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 240, 180, 100
+    scene.view_settings.view_transform = "Standard"
+    scene.frame_set(10)
+    bpy.ops.drape.setup_render()
+    expected = os.path.join(bpy.app.tempdir, "frame.png")
+    bpy.ops.drape.render_frame(frame=10, filepath=expected)
+    with bpy.context.temp_override(window=window):
+        assert bpy.ops.render.render("INVOKE_DEFAULT") == {"RUNNING_MODAL"}
+    yield 0.5
+    while bpy.app.is_job_running("RENDER"):
+        yield 0.5
+    f12 = os.path.join(bpy.app.tempdir, "f12.png")
+    bpy.data.images["Render Result"].save_render(f12, scene=scene)
+    images = [bpy.data.images.load(p) for p in (expected, f12)]
+    first, second = (np.array(im.pixels[:], dtype=np.float32) for im in images)
+    result["f12_vs_render_frame"] = float(np.abs(first - second).max() * 255)
+    result["f12_mean"] = float(second.mean())
     session.report(result)
 
 
+pending = steps()
 bpy.app.timers.register(run, first_interval=1.0)

@@ -205,3 +205,4 @@ def test_the_viewport_draws_the_gaussians_depth_tested_and_follows_frames_and_ke
     assert result["avatar_shows_through_cube"] == 0, result
     assert result["frame_change"] > 1000 and result["edited_key"] > 1000, result
     assert set(result["redraw_ms"]) == {"0", "16384", "65536", "262144"}
+    assert result["f12_vs_render_frame"] == 0 and result["f12_mean"] > 0.05, result
