@@ -28,9 +28,12 @@ OccluderScene scene_of(const py::iterable& meshes) {
     if (!vertices || !triangles) throw Error(name + ": give (vertices, triangles) as numpy arrays");
     check_shape(vertices, {-1, 3}, name + " vertices");
     check_shape(triangles, {-1, 3}, name + " triangles");
-    if (pair.second.size() && pair.second.dtype().kind() == 'i' &&
-        py::array_t<std::int64_t>::ensure(pair.second).attr("min")().cast<std::int64_t>() < 0)
-      throw Error(name + ": a triangle index is negative");
+    if (pair.second.size()) {  // before the cast to 32 bits, which would wrap them into range
+      const auto wide = py::array_t<std::int64_t>::ensure(pair.second);
+      if (wide.attr("min")().cast<std::int64_t>() < 0) throw Error(name + ": a triangle index is negative");
+      if (wide.attr("max")().cast<std::int64_t>() > std::int64_t(std::numeric_limits<std::uint32_t>::max()))
+        throw Error(name + ": a triangle index is beyond 2^32");
+    }
     arrays.emplace_back(std::move(vertices), std::move(triangles));
   }
   std::vector<MeshView> views;

@@ -1,5 +1,5 @@
-/* One quad per Gaussian, its corners at three standard deviations along the axes of the
- * Gaussian's screen-space (EWA) footprint. Declarations come from the create-info in
+/* One quad per Gaussian, its corners along the axes of the Gaussian's screen-space (EWA)
+ * footprint, as far as its falloff reaches 1/255. Declarations come from the create-info in
  * addon/drape_blender/viewport.py: corner, slot; view_projection, viewport_size,
  * texture_width; the samplers gaussians (4 texels per Gaussian: mean and opacity, covariance
  * xx xy xz yy, covariance yz zz, colour) and order (the Gaussian drawn in each slot, back to
@@ -38,7 +38,9 @@ void main()
   float spread = sqrt(max(mid * mid - det, 0.0));
   float major = mid + spread, minor = max(mid - spread, 0.1);
   vec2 axis = abs(b) > 1e-8 ? normalize(vec2(b, major - a)) : (a >= c ? vec2(1.0, 0.0) : vec2(0.0, 1.0));
-  offset = 3.0 * (corner.x * sqrt(major) * axis + corner.y * sqrt(minor) * vec2(-axis.y, axis.x));
+  /* Out to where the falloff drops below the fragment cut of 1/255 (3.33 sigma at opacity 1). */
+  float reach = sqrt(2.0 * log(max(255.0 * mean_opacity.w, 1.0)));
+  offset = reach * (corner.x * sqrt(major) * axis + corner.y * sqrt(minor) * vec2(-axis.y, axis.x));
   conic = vec3(c, -b, a) / det;
   colour = vec4(texel(gaussians, 4 * id + 3).rgb, mean_opacity.w);
   gl_Position = clip + vec4(offset * 2.0 / viewport_size * clip.w, 0.0, 0.0);

@@ -50,11 +50,14 @@ def baked_latent(avatar_obj, frame: float, latent_dim: int) -> np.ndarray:
 
 
 def own_meshes(avatar_obj):
-    """The avatar's template mesh and every mesh its armature deforms (not occluders of it)."""
+    """The avatar's template mesh and the meshes its armature deforms (an Armature modifier on
+    it): what the Gaussians stand in for, so neither occluders of them nor seen by the camera.
+    Props merely parented to a bone are the scene's."""
     s = avatar_obj.drape
     meshes = {s.mesh} if s.mesh is not None else set()
     if s.armature is not None:
-        meshes.update(o for o in s.armature.children if o.type == "MESH")
+        meshes.update(o for o in bpy.data.objects if o.type == "MESH" and any(
+            m.type == "ARMATURE" and m.object == s.armature for m in o.modifiers))
     return meshes
 
 

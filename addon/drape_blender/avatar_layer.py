@@ -5,8 +5,8 @@ into the scene's layer image; the compositor lays that image over the render (co
 so F12, the image editor and `-a` output show the same thing.
 
 The image holds scene-linear colour premultiplied by alpha: the avatar's colours were learned
-from display (sRGB) images, so they are decoded from sRGB, and a scene with the Standard view
-transform shows them exactly as `drape render` does."""
+from display (sRGB) images, so each sample is decoded from sRGB before the samples of a pixel
+are averaged, and a scene with the Standard view transform shows them as `drape render` does."""
 import os
 import sys
 import time
@@ -19,7 +19,10 @@ from . import avatar_gaussians, camera, scene_meshes
 from .core import DrapeError, scene_layer
 
 _GAUSSIAN_KEYS = ("means", "rotations", "scales", "opacities", "sh")
-last_error = ""  # the last failed frame's message, for the panel (GUI renders cannot raise)
+# The failures of the current render job (GUI renders cannot raise), for the panel and for
+# drape.render_frame; cleared when the next render starts.
+failures = []
+_rendering = {}  # scene name -> the (frame, subframe) its render is at, set as each frame starts
 
 
 def avatars_in(depsgraph):
@@ -38,9 +41,10 @@ def _merged(clouds):
     return out
 
 
-def render(scene, depsgraph):
-    """The avatars of the depsgraph's frame as the scene camera sees them (a RenderedImage in
-    display colour), or None when it holds no avatar with Gaussians."""
+def render(scene, depsgraph, linear: bool = True):
+    """The avatars of the depsgraph's frame as the scene camera sees them (a RenderedImage,
+    scene-linear or with `linear` False display colour), or None when it holds no avatar with
+    Gaussians."""
     settings = scene.drape_render
     frame = scene.frame_current + scene.frame_subframe
     clouds, exclude = [], set()
@@ -55,18 +59,13 @@ def render(scene, depsgraph):
     cam = scene.camera.evaluated_get(depsgraph) if scene.camera is not None else None
     view, near, far = camera.scene_view(scene, cam)
     occluders = scene_meshes.occluders(depsgraph, exclude) if settings.use_occluders else None
-    return scene_layer.render_layer(_merged(clouds), view, occluders, samples=settings.samples, near=near, far=far)
-
-
-def srgb_to_linear(c: np.ndarray) -> np.ndarray:
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return scene_layer.render_layer(_merged(clouds), view, occluders, samples=settings.samples, near=near, far=far,
+                                    linear=linear)
 
 
 def blender_pixels(image) -> np.ndarray:
-    """Flat RGBA for Image.pixels: rows bottom to top, scene-linear, premultiplied."""
-    alpha = image.alpha[..., None]
-    straight = np.clip(image.rgb / np.maximum(alpha, 1e-8), 0.0, 1.0)
-    rgba = np.concatenate([srgb_to_linear(straight) * alpha, alpha], axis=2)
+    """Flat RGBA for Image.pixels (rows bottom to top) of a scene-linear layer."""
+    rgba = np.concatenate([image.rgb, image.alpha[..., None]], axis=2)
     return np.ascontiguousarray(rgba[::-1], dtype=np.float32).reshape(-1)
 
 
@@ -86,18 +85,13 @@ def layer_image(scene, create: bool = False):
 
 def fill(scene, depsgraph) -> None:
     """Renders the frame's layer into the scene's layer image (transparent without avatars)."""
-    global last_error
+    if not scene.render.use_compositing:
+        raise DrapeError("compositing is off (Output > Post Processing), so the avatar layer would not reach the "
+                         "render; turn it on")
     block = layer_image(scene)
-    if block is None:
-        return
     started = time.perf_counter()
     image = render(scene, depsgraph)
-    if image is None:
-        block.pixels.foreach_set(np.zeros(len(block.pixels), dtype=np.float32))
-    else:
-        block.pixels.foreach_set(blender_pixels(image))
-    block.update()
-    last_error = ""
+    block.pixels.foreach_set(np.zeros(len(block.pixels), dtype=np.float32) if image is None else blender_pixels(image))
     if image is not None:
         print(f"Drape: avatar layer of frame {scene.frame_current}: {image.visible} Gaussians in view, "
               f"{1000 * (time.perf_counter() - started):.0f} ms", flush=True)
@@ -106,22 +100,34 @@ def fill(scene, depsgraph) -> None:
 def _failed(scene, error: Exception) -> None:
     """A frame whose avatar cannot be rendered: in batch mode the whole command fails (exit 1)
     rather than writing frames without the avatar; in the UI the layer is cleared and the
-    message kept for the panel."""
-    global last_error
-    last_error = f"frame {scene.frame_current}: {error}"
-    print(f"drape: error: {last_error}", file=sys.stderr, flush=True)
+    failure kept for the panel and for drape.render_frame."""
+    message = f"frame {scene.frame_current}: {error}"
+    failures.append(message)
+    print(f"drape: error: {message}", file=sys.stderr, flush=True)
     if bpy.app.background:
         os._exit(1)
     block = scene.drape_render.layer_image
     if block is not None:
         block.pixels.foreach_set(np.zeros(len(block.pixels), dtype=np.float32))
-        block.update()
+
+
+@persistent
+def on_render_init(_scene, _depsgraph=None):
+    failures.clear()
+
+
+@persistent
+def on_render_pre(scene, _depsgraph=None):
+    _rendering[scene.name] = (scene.frame_current, scene.frame_subframe)
 
 
 @persistent
 def on_frame_change(scene, depsgraph=None):
     # A render evaluates its own depsgraph for each frame it renders; viewports do not come here.
+    # Motion blur evaluates steps around the frame as well: only the frame itself is drawn.
     if depsgraph is None or depsgraph.mode != "RENDER" or scene.drape_render.layer_image is None:
+        return
+    if _rendering.get(scene.name) != (scene.frame_current, scene.frame_subframe):
         return
     try:
         fill(scene, depsgraph)
@@ -129,10 +135,16 @@ def on_frame_change(scene, depsgraph=None):
         _failed(scene, e if isinstance(e, DrapeError) else RuntimeError(f"{type(e).__name__}: {e}"))
 
 
+_HANDLERS = ((bpy.app.handlers.render_init, on_render_init), (bpy.app.handlers.render_pre, on_render_pre),
+             (bpy.app.handlers.frame_change_post, on_frame_change))
+
+
 def register():
-    bpy.app.handlers.frame_change_post.append(on_frame_change)
+    for handlers, handler in _HANDLERS:
+        handlers.append(handler)
 
 
 def unregister():
-    if on_frame_change in bpy.app.handlers.frame_change_post:
-        bpy.app.handlers.frame_change_post.remove(on_frame_change)
+    for handlers, handler in _HANDLERS:
+        if handler in handlers:
+            handlers.remove(handler)

@@ -46,8 +46,8 @@ def draw_rendering(layout, scene):
     box.prop(settings, "samples")
     box.prop(settings, "use_occluders")
     box.operator("drape.setup_render", text="Set Up Again", icon="FILE_REFRESH")
-    if avatar_layer.last_error:
-        box.label(text=avatar_layer.last_error, icon="ERROR")
+    for failure in avatar_layer.failures[-3:]:
+        box.label(text=failure, icon="ERROR")
 
 
 class DRAPE_PT_sidebar(bpy.types.Panel):

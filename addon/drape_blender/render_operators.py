@@ -6,7 +6,7 @@ import os
 import bpy
 from bpy.props import IntProperty, StringProperty
 
-from . import render_setup
+from . import avatar_layer, render_setup
 from .core import DrapeError
 
 _EXPECTED = (DrapeError, OSError, ValueError, RuntimeError)
@@ -52,6 +52,8 @@ class DRAPE_OT_render_frame(bpy.types.Operator):
             os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
             scene.frame_set(self.frame)
             bpy.ops.render.render()
+            if avatar_layer.failures:  # the frame rendered without its avatars: write nothing
+                raise DrapeError(avatar_layer.failures[-1])
             partial = path + ".partial" + os.path.splitext(path)[1]
             bpy.data.images["Render Result"].save_render(partial, scene=scene)
             os.replace(partial, path)

@@ -32,6 +32,7 @@ def scene_avatars(scene):
 def set_up(scene) -> list:
     """Idempotent; returns notes for the user."""
     notes = []
+    scene.render.use_compositing = True
     image = avatar_layer.layer_image(scene, create=True)
     if compositing.add_layer(scene, image):
         notes.append("the avatar layer now goes over the render in the compositor")

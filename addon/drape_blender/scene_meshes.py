@@ -31,10 +31,18 @@ def occluders(depsgraph, exclude) -> _core.OccluderScene:
         obj = instance.object
         if obj.type not in _GEOMETRY or obj.original in exclude or not getattr(obj, "visible_camera", True):
             continue
-        key = (obj.original.name_full, obj.data.name_full if obj.data is not None else "")  # instances differ in data
-        if key not in local:
-            local[key] = _triangles(obj)
-        vertices, triangles = local[key]
+        # An object's triangles serve all its instances; geometry a node tree instances on its
+        # host (no object of its own) is triangulated each time.
+        generated = instance.is_instance and instance.parent is not None and obj.original == instance.parent.original
+        key = None if generated else obj.original.name_full
+        if key is None or key not in local:
+            triangulated = _triangles(obj)
+            if key is None:
+                vertices, triangles = triangulated
+            else:
+                local[key] = triangulated
+        if key is not None:
+            vertices, triangles = local[key]
         if not len(triangles):
             continue
         m = np.array(instance.matrix_world, dtype=np.float64)

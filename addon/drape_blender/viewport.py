@@ -11,16 +11,15 @@ import bpy
 import numpy as np
 
 from . import avatar_gaussians
-from .avatar_layer import srgb_to_linear
 from .axes import TO_BLENDER
-from .core import DrapeError, _core
+from .core import DrapeError, _core, scene_layer
 
 SHADER_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "shaders")
 TEXTURE_WIDTH = 4096  # texels per row of the data textures (well inside every GPU's limit)
 _SH_C0 = 0.28209479177387814
 
 _shader = None
-_quads = {}    # Gaussian count -> the batch of that many quads
+_quads = {}    # Gaussian count -> the batch of that many quads (the last few counts drawn)
 _splats = {}   # avatar name -> (what it was decoded from, its Splats)
 _reported = set()
 _handle = None
@@ -76,7 +75,8 @@ def _quad_batch(count: int):
         slots = np.repeat(np.arange(count, dtype=np.float32), 4)
         base = 4 * np.arange(count, dtype=np.int32)[:, None]
         indices = (base + np.array([0, 1, 2, 0, 2, 3], dtype=np.int32)).reshape(-1, 3)
-        _quads.clear()  # one size at a time: an avatar's count does not change
+        if len(_quads) >= 4:  # a few avatars' sizes stay; a size no longer drawn goes
+            del _quads[next(iter(_quads))]
         _quads[count] = batch_for_shader(shader(), "TRIS", {"corner": corners, "slot": slots}, indices=indices)
     return _quads[count]
 
@@ -94,7 +94,7 @@ def viewport_arrays(g: dict) -> dict:
     cov = M @ M.transpose(0, 2, 1)
     packed = cov[:, [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]
     # The viewport blends in scene-linear colour, as final renders composite (avatar_layer.py).
-    colour = srgb_to_linear(np.clip(_SH_C0 * np.asarray(g["sh"])[:, 0, :] + 0.5, 0.0, 1.0))
+    colour = scene_layer.srgb_to_linear(np.clip(_SH_C0 * np.asarray(g["sh"])[:, 0, :] + 0.5, 0.0, 1.0))
     return {"means": (np.asarray(g["means"], np.float64) @ TO_BLENDER.T).astype(np.float32),
             "covariances": packed.astype(np.float32), "colours": colour.astype(np.float32),
             "opacities": np.asarray(g["opacities"], np.float32).reshape(-1)}
@@ -129,12 +129,14 @@ class Splats:
         program.uniform_int("texture_width", TEXTURE_WIDTH)
         program.uniform_sampler("gaussians", self.data)
         program.uniform_sampler("order", order_texture)
+        depth_test, blend = gpu.state.depth_test_get(), gpu.state.blend_get()
         gpu.state.depth_test_set("LESS_EQUAL")
         gpu.state.depth_mask_set(False)
         gpu.state.blend_set("ALPHA_PREMULT")
         _quad_batch(self.count).draw(program)
-        gpu.state.blend_set("NONE")
-        gpu.state.depth_test_set("NONE")
+        gpu.state.blend_set(blend)
+        gpu.state.depth_mask_set(True)
+        gpu.state.depth_test_set(depth_test)
 
 
 def _viewport_latent(avatar, frame: float, model) -> np.ndarray:
@@ -154,7 +156,7 @@ def splats_of(avatar, depsgraph, frame: float):
         return None
     motion = avatar_gaussians.evaluated_motion(avatar, depsgraph, model)
     z = _viewport_latent(avatar, frame, model)
-    key = (id(model), motion.rotations.tobytes(), motion.translations.tobytes(), z.tobytes())
+    key = (model, motion.rotations.tobytes(), motion.translations.tobytes(), z.tobytes())  # holds the model
     cached = _splats.get(avatar.name_full)
     if cached is None or cached[0] != key:
         cached = _splats[avatar.name_full] = (key, Splats(viewport_arrays(avatar_gaussians.decode(model, motion, z))))
@@ -168,7 +170,7 @@ def draw_avatars() -> None:
         return
     region, view = context.region, context.region_data
     scene = context.scene
-    depsgraph = context.evaluated_depsgraph_get()
+    depsgraph = context.view_layer.depsgraph  # evaluated before any drawing; not re-evaluated here
     for avatar in (o for o in scene.objects if o.drape.is_avatar and o.visible_get()):
         try:
             splats = splats_of(avatar, depsgraph, scene.frame_current + scene.frame_subframe)

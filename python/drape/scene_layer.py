@@ -15,6 +15,11 @@ from .rendering import RenderedImage, render_gaussians
 MAX_SAMPLES = 4  # rays per pixel side; 16 per pixel is already far past what edges need
 
 
+def srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    """sRGB-encoded values in [0, 1] to linear ones (the standard piecewise curve)."""
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
 def supersampled(view, samples: int):
     """The view (a render_avatar.View) at `samples` times its resolution: the same picture in
     finer pixels (fx, fy, cx, cy scale, since image coordinates start at the top-left corner)."""
@@ -32,11 +37,14 @@ def box_down(image: np.ndarray, samples: int, reduce=np.mean) -> np.ndarray:
 
 
 def render_layer(gaussians: dict, view, occluders: _core.OccluderScene | None = None, *, samples: int = 1,
-                 near: float = 0.01, far: float = float("inf"), threads: int = 0) -> RenderedImage:
+                 near: float = 0.01, far: float = float("inf"), linear: bool = False,
+                 threads: int = 0) -> RenderedImage:
     """gaussians: one frame's arrays (means, rotations, scales, opacities, sh) in the view's
     world. Returns the image as render_gaussians does (colour premultiplied by alpha over
     black; depth the alpha-weighted camera z where alpha > 0, else 0; median depth the nearest
-    of the samples', inf where none)."""
+    of the samples', inf where none). The colour is the avatar's own (display, sRGB) or, with
+    `linear`, decoded to linear for each sample before a pixel's samples are averaged (what a
+    compositor blends)."""
     if not (isinstance(samples, int) and 1 <= samples <= MAX_SAMPLES):
         raise _core.DrapeError(f"samples per pixel side must be 1 to {MAX_SAMPLES}, not {samples!r}")
     fine = supersampled(view, samples)
@@ -51,6 +59,9 @@ def render_layer(gaussians: dict, view, occluders: _core.OccluderScene | None = 
         g = {k: v[keep] for k, v in g.items()}
     image = render_gaussians(g["means"], g["rotations"], g["scales"], g["opacities"], g["sh"], fine,
                              occluder_depth=occluder_depth, near=near, threads=threads)
+    if linear:
+        a = image.alpha[..., None]
+        image.rgb = (srgb_to_linear(np.clip(image.rgb / np.maximum(a, 1e-8), 0.0, 1.0)) * a).astype(np.float32)
     if samples == 1:
         return image
     alpha = box_down(image.alpha, samples)

@@ -98,9 +98,9 @@ def render_to(name, frame=FRAME):
     return pixels
 
 
-def layer_now(frame=FRAME):
+def layer_now(frame=FRAME, linear=True):
     scene.frame_set(frame)
-    return layer_code.render(scene, bpy.context.evaluated_depsgraph_get())
+    return layer_code.render(scene, bpy.context.evaluated_depsgraph_get(), linear=linear)
 
 
 # 2. The composite: the avatar before the wall, behind the cube, and the core's layer over the scene.
@@ -114,9 +114,8 @@ scene.drape_render.use_occluders = False
 unoccluded = layer_now()
 scene.drape_render.use_occluders = True
 srgb = lambda c: np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(np.maximum(c, 0), 1 / 2.4) - 0.055)
-alpha = layer.alpha[..., None]
-linear = layer_code.srgb_to_linear(np.clip(layer.rgb / np.maximum(alpha, 1e-8), 0, 1)) * alpha
-expected = srgb(linear + (1 - alpha) * layer_code.srgb_to_linear(backdrop[..., :3]))
+alpha = layer.alpha[..., None]  # the layer is scene-linear, premultiplied
+expected = srgb(layer.rgb + (1 - alpha) * addon.drape.scene_layer.srgb_to_linear(backdrop[..., :3]))
 difference = np.abs(composite[..., :3] - expected) * 255
 result["composite_vs_core"] = {"max": float(difference.max()), "mean": float(difference.mean())}
 blue = (backdrop[..., 2] > 0.9) & (backdrop[..., :2].max(axis=2) < 0.1)
@@ -159,7 +158,7 @@ frames = np.arange(avatar.drape.baked_start, avatar.drape.baked_end + 0.5)
 z = np.array([[addon.animation.find_fcurve(avatar, '["drape_z"]', i).evaluate(f) for i in range(128)] for f in frames])
 np.savez(os.path.join(out, "latents.npz"), z=z.astype(np.float32))
 scene.drape_render.use_occluders = False
-addon.drape.rendering.write_image(os.path.join(out, "layer.png"), layer_now())
+addon.drape.rendering.write_image(os.path.join(out, "layer.png"), layer_now(linear=False))
 scene.drape_render.use_occluders = True
 result["layer_motion_frame"] = FRAME - int(frames[0])
 # A shot for `blender -b shot.blend -a`, rendering this frame as render_frame did.

@@ -28,7 +28,7 @@ std::vector<std::uint32_t> depth_order(const Projected& p) {
   visible.reserve(p.visible);
   for (std::size_t i = 0; i < p.extent_x.size(); ++i)
     if (p.visible_at(i)) visible.push_back(std::uint32_t(i));
-  return ascending_order(p.depth, visible);
+  return visible.empty() ? visible : ascending_order(p.depth, visible);  // an empty subset would mean all
 }
 
 }  // namespace
