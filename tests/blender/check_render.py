@@ -140,12 +140,13 @@ scene.frame_start, scene.frame_end = int(avatar.drape.baked_start), int(avatar.d
 # 4. An edited z key changes the render; an unbaked frame is refused.
 curves = [addon.animation.find_fcurve(avatar, '["drape_z"]', i) for i in range(16)]
 keys = [next(k for k in c.keyframe_points if abs(k.co[0] - FRAME) < 1e-3) for c in curves]
+kept = [k.co[1] for k in keys]
 for k in keys:
     k.co[1] += 2.0
 edited = layer_now()
-for k in keys:
-    k.co[1] -= 2.0
-result["edited_key_change"] = float(np.abs(edited.rgb - layer.rgb).mean() * 255)
+for k, value in zip(keys, kept):  # exactly as they were (adding and taking 2 back would round)
+    k.co[1] = value
+result["edited_key_pixels"] = int((np.abs(edited.rgb - layer.rgb).max(axis=2) > 0.02).sum())
 result["unbaked"] = session.operator_error(lambda: bpy.ops.drape.render_frame(frame=5000, filepath=os.path.join(out, "x.png")))
 result["unbaked_left_no_file"] = not os.path.exists(os.path.join(out, "x.png"))
 

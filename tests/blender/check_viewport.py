@@ -101,13 +101,14 @@ def steps():
     scene.frame_set(10)
     curves = [addon.animation.find_fcurve(avatar, '["drape_z"]', i) for i in range(16)]
     keys = [next(k for k in c.keyframe_points if abs(k.co[0] - 10) < 1e-3) for c in curves]
+    kept = [k.co[1] for k in keys]
     for k in keys:
         k.co[1] += 2.0
     for c in curves:
         c.update()
     result["edited_key"] = changed(picture(), drawn)
-    for k in keys:
-        k.co[1] -= 2.0
+    for k, value in zip(keys, kept):
+        k.co[1] = value
 
     # Redraw times: the whole region redrawn, nothing but the Gaussians changing between runs.
     avatar.hide_set(True)

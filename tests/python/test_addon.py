@@ -149,7 +149,7 @@ def test_avatar_renders_in_the_scene_with_meshes_shadows_and_the_cli_pixels(host
     # The composite is the core's layer over the scene's own render (8-bit rounding apart).
     assert result["composite_vs_core"]["max"] <= 3 and result["composite_vs_core"]["mean"] < 0.5, result
     assert result["animation_vs_frame"] == 0
-    assert result["edited_key_change"] > 0.5
+    assert result["edited_key_pixels"] > 100, result["edited_key_pixels"]
     assert "not baked" in result["unbaked"] and result["unbaked_left_no_file"]
     assert result["shadow"]["pixels_darker"] > 200 and not result["shadow"]["proxy_seen_by_camera"], result["shadow"]
 
