@@ -122,7 +122,8 @@ def make_avatar_example(path: os.PathLike | str, workdir: os.PathLike | str, cha
 
     folders = avatar_captures(workdir, character, AVATAR_MOTIONS, progress)
     return training.train_avatar_file(
-        [str(f) for f in folders], os.fspath(path), config="small", schedule=training.Schedule(iterations=iterations, garment=AVATAR_GARMENT_WEIGHT),
+        [str(f) for f in folders], os.fspath(path), config="small",
+        schedule=training.Schedule(iterations=iterations, garment=AVATAR_GARMENT_WEIGHT),
         checkpoint=os.path.join(os.fspath(workdir), "avatar.ckpt"), command=f"python3 -m drape example-model --avatar --out {os.fspath(path)}", progress=progress)
 
 
@@ -142,7 +143,7 @@ def evaluate_avatar_example(report: os.PathLike | str, avatar: os.PathLike | str
         progress("training the pose-only baseline")
         training.train_avatar_file(folders[: len(AVATAR_MOTIONS)], str(baseline), config="small",
                                    schedule=training.Schedule(iterations=AVATAR_ITERATIONS, pose_only=True,
-                                                                    garment=AVATAR_GARMENT_WEIGHT),
+                                                              garment=AVATAR_GARMENT_WEIGHT),
                                    dynamics=os.fspath(avatar), checkpoint=str(baseline) + ".ckpt", progress=progress)
     results, pictures = evaluation.evaluate(os.fspath(avatar), folders, str(baseline), stride=6, progress=progress)
     report = Path(report)
