@@ -86,6 +86,5 @@ def decode(model, motion, z) -> dict:
 def posed(avatar_obj, depsgraph, frame: float) -> dict:
     """The avatar's Gaussians at the depsgraph's pose and the baked z at `frame`."""
     model = model_of(avatar_obj)
-    model.require_gaussians()
     motion = evaluated_motion(avatar_obj, depsgraph, model)
     return decode(model, motion, baked_latent(avatar_obj, frame, model.decoder_latent_dim))

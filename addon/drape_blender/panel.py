@@ -82,12 +82,4 @@ class DRAPE_PT_object(bpy.types.Panel):
 
 _classes = (DRAPE_PT_sidebar, DRAPE_PT_object)
 
-
-def register():
-    for cls in _classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(_classes):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(_classes)

@@ -68,12 +68,4 @@ class DRAPE_OT_render_frame(bpy.types.Operator):
 
 _classes = (DRAPE_OT_setup_render, DRAPE_OT_render_frame)
 
-
-def register():
-    for cls in _classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(_classes):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(_classes)

@@ -34,14 +34,12 @@ def occluders(depsgraph, exclude) -> _core.OccluderScene:
         # An object's triangles serve all its instances; geometry a node tree instances on its
         # host (no object of its own) is triangulated each time.
         generated = instance.is_instance and instance.parent is not None and obj.original == instance.parent.original
-        key = None if generated else obj.original.name_full
-        if key is None or key not in local:
-            triangulated = _triangles(obj)
-            if key is None:
-                vertices, triangles = triangulated
-            else:
-                local[key] = triangulated
-        if key is not None:
+        if generated:
+            vertices, triangles = _triangles(obj)
+        else:
+            key = obj.original.name_full
+            if key not in local:
+                local[key] = _triangles(obj)
             vertices, triangles = local[key]
         if not len(triangles):
             continue

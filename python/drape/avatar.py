@@ -1,6 +1,7 @@
 """Avatar files and the latent dynamics rollout, over the core."""
 from __future__ import annotations
 
+import functools
 import json
 import os
 import re
@@ -152,7 +153,7 @@ class AvatarModel:
     def trained(self) -> bool:
         return self.provenance.trained
 
-    @property
+    @functools.cached_property
     def decoder_latent_dim(self) -> int:
         """The size of the z the decoder reads."""
         return json.loads(self.require_gaussians().model.config_json)["latent_dim"]
