@@ -1,7 +1,8 @@
 """The bake: sample the armature's evaluated pose over a frame range at the model's frame rate,
 roll the latent dynamics out in the core, and write z_t and v_t as keys on the avatar object's
-custom properties. Nothing is written until the rollout has succeeded, so a cancelled or failed
-bake leaves the previous one as it was.
+custom properties, one key at every scene frame of the range (the rollout's steps interpolated
+linearly where the scene's rate is not the model's). Nothing is written until the rollout has
+succeeded, so a cancelled or failed bake leaves the previous one as it was.
 
 A bake whose first frame lies inside the last bake (after its first frame) continues from the
 baked state there: it starts from the keyed z and v at that frame, and reads HISTORY_STEPS
@@ -49,15 +50,16 @@ class BakeJob:
 
         self.resume_state = None
         first = start
-        if settings.has_bake() and abs(settings.baked_step - self.step) < 1e-6:
-            steps_in = (start - settings.baked_start) / self.step
-            if 0 < steps_in and start <= settings.baked_end + 1e-6 and abs(steps_in - round(steps_in)) < 1e-6:
-                self.resume_state = self._baked_state(start)
-                history = min(HISTORY_STEPS, int(round(steps_in)))
-                first = start - history * self.step
+        if settings.has_bake() and abs(settings.baked_step - self.step) < 1e-6 and \
+                settings.baked_start < start <= settings.baked_end + 1e-6:
+            self.resume_state = self._baked_state(start)
+            history = min(HISTORY_STEPS, int(np.floor((start - settings.baked_start) / self.step + 1e-6)))
+            first = start - history * self.step
         self.history = int(round((start - first) / self.step))
-        count = int(np.floor((end - first) / self.step + 1e-6)) + 1
+        # Model steps from `first` until one reaches the last scene frame.
+        count = int(np.ceil((end - first) / self.step - 1e-6)) + 1
         self.frames = first + self.step * np.arange(count)
+        self.key_frames = np.arange(start, end + 1, dtype=np.float64)
         self.sampler = armature.PoseSampler(scene, settings.armature, self.frames)
 
     def _baked_state(self, frame):
@@ -98,9 +100,10 @@ class BakeJob:
         return result.z, result.v
 
     def commit(self, z, v):
-        """Writes the keys. Resuming replaces keys inside the range only; a fresh bake replaces
-        the previous bake entirely."""
-        frames = self.frames[self.history:]
+        """Writes the keys at every scene frame of the range. Resuming replaces keys inside the
+        range only; a fresh bake replaces the previous bake entirely."""
+        z, v = self._at_scene_frames(z), self._at_scene_frames(v)
+        frames = self.key_frames
         lo, hi = frames[0], frames[-1]
         d = self.dynamics.latent_dim
         before = {}
@@ -116,6 +119,14 @@ class BakeJob:
         else:
             s.baked_start, s.baked_end = lo, hi
         s.baked_step = self.step
+
+    def _at_scene_frames(self, values):
+        """The rollout's per-step values, linearly interpolated at the scene frames."""
+        steps = (self.key_frames - self.frames[self.history]) / self.step
+        k = np.clip(np.floor(steps + 1e-9).astype(np.int64), 0, len(values) - 1)
+        u = (steps - k)[:, None]
+        nxt = np.minimum(k + 1, len(values) - 1)
+        return ((1 - u) * values[k] + u * values[nxt]).astype(np.float32)
 
     def _write(self, frames, lo, hi, d, z, v, before):
         for prop, values in ((LATENT_PROPERTY, z), (VELOCITY_PROPERTY, v)):
@@ -143,4 +154,4 @@ class BakeJob:
         finally:
             self.release()
         self.commit(z, v)
-        return len(self.frames) - self.history
+        return len(self.key_frames)

@@ -177,7 +177,7 @@ class DRAPE_OT_bake(bpy.types.Operator):
             job.commit(*job.rollout())
         except _EXPECTED as e:
             return _fail(self, e)
-        self.report({"INFO"}, f"baked {len(job.frames) - job.history} frames")
+        self.report({"INFO"}, f"baked {len(job.key_frames)} frames")
         return {"FINISHED"}
 
 

@@ -30,7 +30,9 @@ def draw_avatar(layout, avatar):
     col.prop(s, "damping")
     col.prop(s, "pose_response")
     if s.has_bake():
-        box.label(text=f"Baked frames {s.baked_start:g}-{s.baked_end:g}", icon="KEYINGSET")
+        box.label(text=f"Keyed: every frame {s.baked_start:g}-{s.baked_end:g}", icon="KEYINGSET")
+        if abs(s.baked_step - 1.0) > 1e-6:  # the scene's rate is not the model's: say how the keys were made
+            box.label(text=f"Model steps every {s.baked_step:.3g} frames, interpolated")
     box.operator("drape.bake", icon="REC").avatar = avatar.name
     layout.operator("drape.import_motion", icon="ARMATURE_DATA")
 

@@ -28,7 +28,8 @@ def poses(scene, arm, frames):
     bones = addon.armature.bone_order(arm)
     out = []
     for f in frames:
-        scene.frame_set(int(f))
+        whole = int(np.floor(f))
+        scene.frame_set(whole, subframe=float(f - whole))
         out.append([np.array(arm.matrix_world @ arm.pose.bones[b.name].matrix) for b in bones])
     return axes.transforms_from_blender(np.array(out))
 
@@ -65,6 +66,26 @@ for clip in a["clips"]:
     angle = float(2 * np.arccos(dot).max())
     assert angle < 1e-3, f"{clip}: the armature's pose is {angle} rad from the retargeted clip"
     result["clips"][clip.rsplit("/", 1)[-1]] = {"frames": len(frames), "max_abs_diff": err, "pose_angle": angle}
+
+# In a 24 fps scene (the model steps at 30) every scene frame of the range gets a key: the
+# rollout at the model's steps, interpolated linearly.
+scene, avatar = new_avatar()
+scene.render.fps = 24
+bpy.ops.drape.import_motion(filepath=a["clips"][0])
+s = avatar.drape
+s.frame_start, s.frame_end = 1, 49
+bpy.ops.drape.bake(avatar=avatar.name)
+frames, z = keys(avatar, "drape_z")
+assert np.array_equal(frames, np.arange(1, 50)), f"24 fps: keys at {frames[:5]}..{frames[-3:]}, not every frame"
+step = 24 / dynamics.frame_rate
+steps = 1 + step * np.arange(int(np.ceil(48 / step)) + 1)
+rig = addon.armature.rig_from_armature(avatar.drape.armature)
+motion = core.motion_from_joint_matrices(rig, poses(scene, avatar.drape.armature, steps), 1.0 / dynamics.frame_rate)
+z_steps = core.rollout(dynamics.core, dynamics.features(motion), dynamics.z_ref[None].copy())[0][0]
+z_expected = np.stack([np.interp(frames, steps, z_steps[:, i]) for i in range(D)], axis=1)
+err = float(np.abs(z - z_expected).max())
+assert err <= 1e-5, f"24 fps: keys differ from the interpolated rollout by {err}"
+result["fps24"] = {"keys": len(frames), "model_steps": len(steps), "max_abs_diff": err}
 
 # Cancel and failure keep the previous bake exactly.
 scene, avatar = new_avatar()

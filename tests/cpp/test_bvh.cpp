@@ -112,6 +112,18 @@ TEST(Bvh, ResamplesBySlerp) {
   EXPECT_TRUE(r.translation(1, 0).isApprox(Vec3(0.5, 1, 1.5)));
   const Motion cmu = resample(read_bvh(shared("cmu_16_27_walk_turn.bvh")), 30.0);
   EXPECT_EQ(cmu.frames, 61);  // 243 intervals at 120 fps last 2.025 s
+  // 10,000 frames with the frame time a BVH file prints for 30 fps keep every frame, unchanged.
+  Motion thirty = m;
+  thirty.frame_time = 0.0333333;
+  thirty.frames = 10000;
+  thirty.rotations.assign(std::size_t(thirty.frames) * m.joints(), Quat::Identity());
+  thirty.translations.assign(std::size_t(thirty.frames) * m.joints(), Vec3::Zero());
+  thirty.rotations.back() = deg(Vec3::UnitX(), 10);
+  const Motion same = resample(thirty, 30.0);
+  ASSERT_EQ(same.frames, 10000);
+  EXPECT_DOUBLE_EQ(same.frame_time, 1.0 / 30.0);
+  EXPECT_TRUE(same_rotation(same.rotations.back(), deg(Vec3::UnitX(), 10)));
+  EXPECT_EQ(resample(thirty, 120.0).frames, 39997);  // 9,999 intervals, four steps each
   EXPECT_THROW(resample(m, 0.0), Error);
   EXPECT_THROW(resample(m, std::nan("")), Error);
 }

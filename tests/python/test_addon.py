@@ -71,6 +71,7 @@ def test_bakes_every_clip_exactly_and_keeps_old_bakes(host, addon_zip, example_p
     assert set(result["clips"]) == {c.name for c in MOCAP}
     assert all(c["max_abs_diff"] <= 1e-5 for c in result["clips"].values())
     assert result["subrange"]["max_abs_diff"] <= 1e-6
+    assert result["fps24"]["keys"] == 49 and result["fps24"]["max_abs_diff"] <= 1e-5
 
 
 @pytest.mark.parametrize("host", HOSTS)

@@ -72,9 +72,16 @@ Motion drop_leading_frames(const Motion& motion, int first) {
 Motion resample(const Motion& motion, double fps) {
   motion.validate();
   if (!(fps > 0) || !std::isfinite(fps) || fps > 10000) throw Error("target frame rate must be in (0, 10000]");
-  const double duration = motion.duration();
-  // A small tolerance keeps 120 -> 30 fps from losing the last frame to rounding.
-  const long out_frames = long(std::floor(duration * fps + 1e-6)) + 1;
+  // A BVH file prints its frame time with about six digits (0.0333333 for 30 fps), so the rates
+  // match only to ~1e-6: a clip at the target rate is taken frame for frame, and the count
+  // tolerates that relative error, or 10,000 frames at "30" fps would lose their last one.
+  if (std::abs(fps * motion.frame_time - 1.0) < 1e-5) {
+    Motion out = motion;
+    out.frame_time = 1.0 / fps;
+    return out;
+  }
+  const double steps = motion.duration() * fps;
+  const long out_frames = long(std::floor(steps * (1.0 + 1e-5) + 1e-6)) + 1;
   if (out_frames > 50'000'000 / std::max(1, motion.joints()))
     throw Error("resampling to " + (std::ostringstream() << fps).str() + " fps gives too many frames");
   Motion out;
