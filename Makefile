@@ -19,7 +19,7 @@ ADDON_ZIP := $(BUILD)/drape-blender.zip
 .PHONY: build test test-cpp test-cpp-portable test-python demo bench deps clean install-addon screenshots \
         example-avatar avatar-evaluation
 
-deps: $(BUILD)/.apt-stamp $(VENV)/.stamp
+deps: $(BUILD)/.apt-stamp $(VENV)/.stamp $(VENV)/bin/drape
 
 # Installs only the Debian packages that are missing.
 $(BUILD)/.apt-stamp: Makefile
@@ -38,6 +38,11 @@ $(VENV)/.stamp: requirements.txt
 	$(VPY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
 	echo "$(CURDIR)/python" > "$$($(VPY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/drape.pth"
 	touch $@
+
+# The `drape` command in the environment (what pip would make of pyproject's [project.scripts]).
+$(VENV)/bin/drape: $(VENV)/.stamp
+	printf '#!%s\nimport sys\nfrom drape.cli import main\nsys.exit(main())\n' "$(CURDIR)/$(VPY)" > $@
+	chmod +x $@
 
 build: deps
 	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release -DPython_EXECUTABLE=$(CURDIR)/$(VPY) > $(BUILD)/cmake.log || { cat $(BUILD)/cmake.log; exit 1; }

@@ -2,33 +2,12 @@
 (constraints, drivers and NLA included) and z from its baked drape_z F-curves at that frame
 (hand edits count), decoded and skinned by the core. Frames the bake does not cover are
 refused, not guessed."""
-import os
-
 import bpy
 import numpy as np
 
-from . import animation, armature
-from .core import DrapeError, avatar as drape_avatar, motion as drape_motion
+from . import animation, armature, avatar_file
+from .core import DrapeError, motion as drape_motion
 from .properties import LATENT_PROPERTY
-
-_models = {}  # avatar file -> (its modification time, AvatarModel): one read per file and change
-
-
-def model_of(avatar_obj):
-    """The avatar file's model (read once, again when the file changes)."""
-    s = avatar_obj.drape
-    if not s.filepath:
-        raise DrapeError(f"avatar '{avatar_obj.name}' has no avatar file set")
-    path = bpy.path.abspath(s.filepath)
-    try:
-        stamp = os.stat(path).st_mtime_ns
-    except OSError as e:
-        raise DrapeError(f"avatar '{avatar_obj.name}': cannot read {path} ({e.strerror})") from None
-    cached = _models.get(path)
-    if cached is None or cached[0] != stamp:
-        cached = _models[path] = (stamp, drape_avatar.load(path))
-    return cached[1]
-
 
 def baked_latent(avatar_obj, frame: float, latent_dim: int) -> np.ndarray:
     """z at `frame` as the baked curves give it."""
@@ -85,6 +64,6 @@ def decode(model, motion, z) -> dict:
 
 def posed(avatar_obj, depsgraph, frame: float) -> dict:
     """The avatar's Gaussians at the depsgraph's pose and the baked z at `frame`."""
-    model = model_of(avatar_obj)
+    model = avatar_file.model_of(avatar_obj)
     motion = evaluated_motion(avatar_obj, depsgraph, model)
     return decode(model, motion, baked_latent(avatar_obj, frame, model.decoder_latent_dim))

@@ -15,7 +15,7 @@ import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
-from . import avatar_gaussians, camera, scene_meshes
+from . import avatar_file, avatar_gaussians, camera, scene_meshes
 from .core import DrapeError, scene_layer
 
 _GAUSSIAN_KEYS = ("means", "rotations", "scales", "opacities", "sh")
@@ -50,7 +50,7 @@ def render(scene, depsgraph, linear: bool = True):
     clouds, exclude = [], set()
     for avatar in avatars_in(depsgraph):
         exclude |= avatar_gaussians.own_meshes(avatar)
-        if avatar_gaussians.model_of(avatar).gaussians is None:
+        if avatar_file.model_of(avatar).gaussians is None:
             print(f"Drape: avatar '{avatar.name}' has no Gaussian avatar in its file; not rendered")
             continue
         clouds.append(avatar_gaussians.posed(avatar, depsgraph, frame))

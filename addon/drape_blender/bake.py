@@ -11,8 +11,8 @@ Otherwise it starts from the chosen initial state and replaces the previous bake
 import bpy
 import numpy as np
 
-from . import animation, armature
-from .core import DrapeError, avatar as drape_avatar
+from . import animation, armature, avatar_file
+from .core import DrapeError
 from .properties import LATENT_PROPERTY, VELOCITY_PROPERTY
 
 HISTORY_STEPS = 8  # more than the 3 frames the pose features' differences reach back
@@ -21,13 +21,6 @@ _ACTION_NAME = "Drape latent"
 
 def scene_fps(scene) -> float:
     return scene.render.fps / scene.render.fps_base
-
-
-def load_dynamics(settings):
-    path = bpy.path.abspath(settings.filepath)
-    if not settings.filepath:
-        raise DrapeError("the avatar has no avatar file set")
-    return drape_avatar.load(path).require_dynamics()
 
 
 class BakeJob:
@@ -41,7 +34,7 @@ class BakeJob:
         if end <= start:
             raise DrapeError(f"empty frame range {start}..{end}: the end must come after the start")
         self.scene, self.avatar, self.settings = scene, avatar_obj, settings
-        self.dynamics = load_dynamics(settings)
+        self.dynamics = avatar_file.model_of(avatar_obj).require_dynamics()
         self.rig = armature.rig_from_armature(settings.armature)
         # Resolved now, so a skeleton the model cannot read fails before any sampling.
         self.groups = self.dynamics.joint_groups_for(

@@ -1,12 +1,14 @@
-"""Operators: import (avatar, rig, motion) and bake. Each reports a failure as one line naming
+"""Operators: import (avatar, rig, motion), bake, and packing the avatar file. Each reports a failure as one line naming
 the problem and leaves the scene as it was."""
+import os
+import sys
 import time
 
 import bpy
 from bpy.props import EnumProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
-from . import bake, motion_import, scene_import
+from . import avatar_file, bake, motion_import, scene_import
 from .core import DrapeError, _core
 
 _EXPECTED = (DrapeError, OSError, ValueError, RuntimeError)
@@ -14,6 +16,8 @@ _EXPECTED = (DrapeError, OSError, ValueError, RuntimeError)
 
 def _fail(op, error) -> set:
     op.report({"ERROR"}, str(error))
+    if bpy.app.background:  # one line a farm's log can be searched for, before Blender's traceback
+        print(f"drape: error: {error}", file=sys.stderr)
     return {"CANCELLED"}
 
 
@@ -181,13 +185,39 @@ class DRAPE_OT_bake(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class DRAPE_OT_pack_avatar_file(bpy.types.Operator):
+    """Pack the avatar's file into the .blend (so a farm node needs no other file), or unpack it
+    and read it from its path again"""
+    bl_idname = "drape.pack_avatar_file"
+    bl_label = "Pack Avatar File"
+    bl_options = {"REGISTER", "UNDO"}
+    avatar: StringProperty(name="Avatar", default="", description="Name of the avatar object (default: the active one)")
+
+    def execute(self, context):
+        avatar = scene_import.avatar_of(bpy.data.objects.get(self.avatar) if self.avatar else context.active_object)
+        if avatar is None or avatar.drape.file is None:
+            return _fail(self, "select a Drape avatar with an avatar file to pack")
+        image = avatar.drape.file
+        try:
+            if image.packed_file is None:
+                image.pack()
+            else:  # back to the file at its path, written there from the packed copy if it is gone
+                path = bpy.path.abspath(image.filepath, library=image.library)
+                image.unpack(method="USE_ORIGINAL" if os.path.exists(path) else "WRITE_ORIGINAL")
+        except RuntimeError as e:
+            return _fail(self, f"{image.filepath}: {e}")
+        self.report({"INFO"}, f"avatar file {avatar_file.describe(image)}")
+        return {"FINISHED"}
+
+
 def _import_menu(self, _context):
     self.layout.operator(DRAPE_OT_import_avatar.bl_idname, text="Drape Avatar (.glb)")
     self.layout.operator(DRAPE_OT_import_rig.bl_idname, text="Rig via Drape (.glb/.gltf)")
     self.layout.operator(DRAPE_OT_import_motion.bl_idname, text="Motion onto Avatar (.bvh)")
 
 
-_classes = (DRAPE_OT_import_avatar, DRAPE_OT_import_rig, DRAPE_OT_import_motion, DRAPE_OT_bake)
+_classes = (DRAPE_OT_import_avatar, DRAPE_OT_import_rig, DRAPE_OT_import_motion, DRAPE_OT_bake,
+            DRAPE_OT_pack_avatar_file)
 
 
 def register():

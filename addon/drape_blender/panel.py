@@ -3,7 +3,7 @@ of the Properties editor. It shows the avatar's file, the bake settings and the 
 and the scene's avatar rendering."""
 import bpy
 
-from . import avatar_layer, scene_import
+from . import avatar_file, avatar_layer, scene_import
 
 
 def draw_avatar(layout, avatar):
@@ -11,7 +11,14 @@ def draw_avatar(layout, avatar):
     layout.label(text=avatar.name, icon="OUTLINER_OB_EMPTY")
     if not s.trained:
         layout.label(text="UNTRAINED: motion not learned", icon="ERROR")
-    layout.prop(s, "filepath", text="")
+    if s.file is None:
+        layout.label(text="No avatar file", icon="ERROR")
+    else:
+        row = layout.row(align=True)
+        row.prop(s.file, "filepath", text="")
+        packed = s.file.packed_file is not None
+        row.operator("drape.pack_avatar_file", text="", icon="PACKAGE" if packed else "UGLYPACKAGE").avatar = avatar.name
+        layout.label(text=f"File {avatar_file.describe(s.file)}")
     layout.prop(s, "armature")
 
     box = layout.box()

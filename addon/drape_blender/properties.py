@@ -20,8 +20,9 @@ def _is_mesh(_self, obj):
 
 class DrapeAvatarSettings(bpy.types.PropertyGroup):
     is_avatar: BoolProperty(name="Drape avatar", default=False, options={"HIDDEN"})
-    filepath: StringProperty(name="Avatar file", subtype="FILE_PATH",
-                             description="The avatar file (.glb) this avatar's dynamics come from")
+    file: PointerProperty(name="Avatar file", type=bpy.types.Image,
+                          description="The avatar file (.glb) this avatar comes from, held as an Image datablock so "
+                                      "that Blender's relative paths and packing cover it (avatar_file.py)")
     trained: BoolProperty(name="Trained", default=False, options={"HIDDEN"},
                           description="Whether the file's model was trained (read at import)")
     armature: PointerProperty(name="Armature", type=bpy.types.Object, poll=_is_armature,

@@ -5,7 +5,7 @@ floor it stands on. Light falling on the avatar is what its captures had: the Ga
 their colour, the scene's lights and shadows do not change it."""
 import bpy
 
-from . import avatar_gaussians, avatar_layer, compositing
+from . import avatar_file, avatar_gaussians, avatar_layer, compositing
 
 _RAYS_OFF = ("visible_camera", "visible_diffuse", "visible_glossy", "visible_transmission", "visible_volume_scatter")
 # EEVEE before 4.2 ("EEVEE Legacy") draws every object to the camera whatever its ray visibility.
@@ -48,6 +48,6 @@ def check_frame(scene, frame: float) -> None:
     """Raises DrapeError when an avatar of the scene cannot be rendered at `frame` (no bake
     there, no file), before any render starts."""
     for avatar in scene_avatars(scene):
-        model = avatar_gaussians.model_of(avatar)
+        model = avatar_file.model_of(avatar)
         if model.gaussians is not None:
             avatar_gaussians.baked_latent(avatar, frame, model.decoder_latent_dim)

@@ -4,7 +4,7 @@ import os
 
 import bpy
 
-from . import build
+from . import avatar_file, build
 from .core import DrapeError, _core, avatar as drape_avatar
 
 
@@ -46,7 +46,7 @@ def import_avatar(path: str, scene, collection):
     arm.parent = avatar
     s = avatar.drape
     s.is_avatar = True
-    s.filepath = path
+    s.file = avatar_file.image_for(bpy.path.abspath(path))
     s.trained = model.trained
     s.armature = arm
     s.mesh = meshes[0] if meshes else None

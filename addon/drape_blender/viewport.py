@@ -10,7 +10,7 @@ import os
 import bpy
 import numpy as np
 
-from . import avatar_gaussians
+from . import avatar_file, avatar_gaussians
 from .axes import TO_BLENDER
 from .core import DrapeError, _core, scene_layer
 
@@ -151,7 +151,7 @@ def _viewport_latent(avatar, frame: float, model) -> np.ndarray:
 
 def splats_of(avatar, depsgraph, frame: float):
     """The avatar's Splats at the depsgraph's frame, decoded again only when its input changed."""
-    model = avatar_gaussians.model_of(avatar)
+    model = avatar_file.model_of(avatar)
     if model.gaussians is None:
         return None
     motion = avatar_gaussians.evaluated_motion(avatar, depsgraph, model)

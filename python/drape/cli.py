@@ -38,7 +38,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("rollout", aliases=["bake"], help="roll the latent dynamics out over a BVH motion (bake "
-                       "is the same without Blender: python3 -m drape bake MODEL MOTION.bvh --out latents.npz)")
+                       "is the same without Blender: drape bake MODEL MOTION.bvh --out latents.npz)")
     p.add_argument("model", help="avatar file (.glb)")
     p.add_argument("motion", help="motion (.bvh)")
     p.add_argument("--out", required=True, help="z as .npy, or z, v and the frame rate as .npz")
@@ -157,6 +157,31 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _output_suffixes(args) -> tuple | None:
+    """The suffixes a command's --out file may have (None: its --out is a folder, or it has none)."""
+    if args.command in ("rollout", "bake"):
+        return (".npy", ".npz")
+    if args.command in ("train-dynamics", "train-avatar"):
+        return (".glb",)
+    if args.command in ("evaluate-dynamics", "evaluate-avatar"):
+        return (".md",)
+    if args.command == "example-model":
+        return (".md",) if args.avatar_evaluation else (".glb",)
+    return None
+
+
+def check_output_file(path: str, suffixes: tuple) -> None:
+    """Refuses, before any work, an output file whose suffix is not one the command writes or
+    whose folder does not exist (nothing is created on the way)."""
+    name = os.path.basename(path)
+    suffix = os.path.splitext(name)[1].lower()
+    if not name or suffix not in suffixes:
+        raise _core.DrapeError(f"--out {path}: give a file ending in {' or '.join(suffixes)}")
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise _core.DrapeError(f"--out {path}: no such folder {folder}")
+
+
 def _rollout(args) -> int:
     from .avatar import load
     from .motion import read_bvh
@@ -166,11 +191,11 @@ def _rollout(args) -> int:
                                     stiffness=args.stiffness, damping=args.damping,
                                     pose_response=args.pose_response, threads=args.threads)
     out = args.out
-    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-    if out.endswith(".npz"):
-        np.savez(out, z=result.z, v=result.v, frame_rate=result.frame_rate)
-    else:
-        np.save(out, result.z)
+    with open(out, "wb") as f:  # a file object: NumPy would append its own suffix to a path
+        if out.lower().endswith(".npz"):
+            np.savez(f, z=result.z, v=result.v, frame_rate=result.frame_rate)
+        else:
+            np.save(f, result.z)
     status = "" if model.trained else " (UNTRAINED model)"
     print(f"wrote {out}: {result.z.shape[0]} frames x {result.z.shape[1]} latents at {result.frame_rate:g} fps{status}")
     return 0
@@ -280,6 +305,9 @@ def argv_for_provenance():
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
+        suffixes = _output_suffixes(args)
+        if suffixes:
+            check_output_file(args.out, suffixes)
         if args.command in ("rollout", "bake"):
             return _rollout(args)
         if args.command == "render":
@@ -331,7 +359,6 @@ def main(argv: list[str] | None = None) -> int:
             return _train_avatar(args)
         if args.command == "example-model":
             from .example_model import make_example_model, make_trained_example
-            os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
             if not (args.trained or args.avatar or args.avatar_evaluation):
                 make_example_model(args.out)
                 print(f"wrote {args.out} (untrained example model)")

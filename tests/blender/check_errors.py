@@ -89,9 +89,9 @@ assert len(addon.animation.read_keys(curve)) == 21
 s.joint_map = ""
 baked = addon.animation.read_keys(curve).copy()
 s.armature.data.bones["paw"].name = "hand.L"
-s.filepath = corrupt
+s.file.filepath = corrupt
 bake_unchanged("bake: corrupt avatar file", "checksum")
-s.filepath = missing
+s.file.filepath = missing
 bake_unchanged("bake: missing avatar file", "no such file")
 expect_error("bake: not an avatar", lambda: bpy.ops.drape.bake(avatar=s.mesh.name + "-nope"), "no object named")
 

@@ -14,7 +14,7 @@ scene = session.clear_scene()
 bpy.ops.drape.import_avatar(filepath=a["example"])
 avatar = bpy.context.view_layer.objects.active
 s = avatar.drape
-assert s.is_avatar and s.filepath == a["example"] and not s.trained
+assert s.is_avatar and bpy.path.abspath(s.file.filepath) == a["example"] and not s.trained
 arm, mesh = s.armature, s.mesh
 rig = addon.drape.load(a["example"]).rig
 assert arm.parent == avatar and mesh.parent == arm

@@ -84,21 +84,42 @@ def test_bad_input_is_one_error_and_changes_nothing(host, addon_zip, example_pat
 
 
 def test_batch_bake_of_a_saved_shot(addon_zip, example_path, tmp_path):
-    """The documented farm command: blender -b shot.blend --addons drape_blender --python-expr ..."""
+    """The README's farm bake command as written, and as it fails: a wrong avatar name, and a
+    profile without the add-on, each exit non-zero with the reason, and leave the shot as it was."""
     if shutil.which("blender") is None:
         pytest.skip("Debian's blender is installed by make")
     shot = tmp_path / "shot.blend"
     made = run_in_blender("blender-3.4", "make_shot.py", {"zip": addon_zip, "example": str(example_path),
                                                           "clip": str(MOCAP[0]), "shot": str(shot)}, tmp_path)
+    assert made["avatar"] == "drape-example"
+    (command,) = [c for c in _readme_commands() if c.startswith("blender -b shot.blend") and "drape.bake" in c]
     profile = tmp_path / "profile"
     env = dict(os.environ, BLENDER_USER_SCRIPTS=str(profile / "scripts"), BLENDER_USER_CONFIG=str(profile / "config"))
-    bake = (f"import bpy; bpy.ops.drape.bake(avatar={made['avatar']!r}); bpy.ops.wm.save_mainfile()")
-    r = subprocess.run(["blender", "-b", str(shot), "--addons", "drape_blender", "--python-exit-code", "1",
-                        "--python-expr", bake], capture_output=True, text=True, timeout=600, env=env)
+    unchanged = shot.read_bytes()
+
+    wrong = subprocess.run(command.replace("'drape-example'", "'nobody'"), shell=True, cwd=tmp_path,
+                           capture_output=True, text=True, timeout=600, env=env)
+    assert wrong.returncode != 0 and "drape: error: no object named 'nobody'" in wrong.stderr, wrong.stderr[-3000:]
+    bare = dict(env, BLENDER_USER_SCRIPTS=str(tmp_path / "no-addons"))
+    missing = subprocess.run(command, shell=True, cwd=tmp_path, capture_output=True, text=True, timeout=600, env=bare)
+    assert missing.returncode != 0 and "drape" in (missing.stdout + missing.stderr), missing.stderr[-3000:]
+    assert shot.read_bytes() == unchanged
+
+    r = subprocess.run(command, shell=True, cwd=tmp_path, capture_output=True, text=True, timeout=600, env=env)
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
     baked = run_in_blender("blender-3.4", "read_shot.py", {"shot": str(shot), "avatar": made["avatar"]}, tmp_path)
     start, end = made["frames"]
     assert baked == {"curves": 128, "keys": end - start + 1}
+
+
+@pytest.mark.parametrize("host", HOSTS)
+def test_the_avatar_file_is_relative_packable_and_survives_a_project_move(host, addon_zip, example_path, tmp_path):
+    result = run_in_blender(host, "check_farm_files.py", {"zip": addon_zip, "example": str(example_path),
+                                                         "clip": str(MOCAP[0]), "dir": str(tmp_path)}, tmp_path)
+    assert result["stored"] == "//avatars/hero.glb"
+    assert result["moved_bake_keys"] > 100 and result["packed_bake_keys"] == result["moved_bake_keys"]
+    assert result["packed_by_pack_all"] and result["unpacked_written"]
+    assert result["made_relative"] == [False, "//avatars/hero.glb"]
 
 
 def test_the_interactive_bake_cancels_with_esc_and_is_one_undo_step(addon_zip, example_path, tmp_path):
@@ -186,12 +207,31 @@ def test_avatar_renders_in_the_scene_with_meshes_shadows_and_the_cli_pixels(host
         assert not list(out.glob("cli_003*.png"))
 
 
-def _readme_render_commands() -> list:
-    """The README's commands that render a saved shot with its avatars."""
+def test_the_readme_lines_install_and_enable_the_addon_in_the_bpy_module(tmp_path):
+    """Pasted as written: the install once, then a new process that enables it."""
+    import re
+    text = (ROOT / "README.md").read_text()
+    install, enable = [b for b in re.findall(r"```python\n(.*?)```", text, re.S)
+                       if "package_install_files" in b or "addon_utils.enable" in b]
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "profile"))
+    r = subprocess.run([sys.executable, "-c", install], cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
+    assert r.returncode == 0, r.stderr[-2000:]
+    check = enable + "\nimport bpy\nprint('DRAPE-ENABLED', hasattr(bpy.types.Object, 'drape'), 'bake' in dir(bpy.ops.drape))\n"
+    r = subprocess.run([sys.executable, "-c", check], cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
+    assert r.returncode == 0 and "DRAPE-ENABLED True True" in r.stdout, (r.stdout + r.stderr)[-2000:]
+
+
+def _readme_commands() -> list:
+    """Every command of the README's sh blocks, continuation lines joined."""
     import re
     text = (ROOT / "README.md").read_text()
     lines = [l for b in re.findall(r"```sh\n(.*?)```", text, re.S) for l in b.replace("\\\n", " ").splitlines()]
-    return [l.strip() for l in lines if l.strip().startswith("blender -b shot.blend") and
+    return [l.strip() for l in lines if l.strip()]
+
+
+def _readme_render_commands() -> list:
+    """The README's commands that render a saved shot with its avatars."""
+    return [l for l in _readme_commands() if l.startswith("blender -b shot.blend") and
             (" -a" in l or "render_frame" in l)]
 
 

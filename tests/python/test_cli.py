@@ -58,6 +58,11 @@ def test_bake_without_blender(example, example_path, tmp_path):
                     d / "z.npy"], "bad.bvh"),
     (lambda d, ex: ["rollout", ex, MOCAP[0], "--out", d / "z.npy", "--init", "bank:3"], "bank has 0 rows"),
     (lambda d, ex: ["rollout", ex, MOCAP[0], "--out", d / "z.npy", "--groups", "quaternius"], "is empty"),
+    (lambda d, ex: ["rollout", ex, MOCAP[0], "--out", d / "z.txt"], "give a file ending in .npy or .npz"),
+    (lambda d, ex: ["rollout", ex, MOCAP[0], "--out", f"{d}/"], "give a file ending in .npy or .npz"),
+    (lambda d, ex: ["rollout", ex, MOCAP[0], "--out", d / "missing" / "z.npz"], "no such folder"),
+    (lambda d, ex: ["train-avatar", d, "--out", d / "avatar.gltf"], "give a file ending in .glb"),
+    (lambda d, ex: ["evaluate-avatar", ex, d, "--out", d / "missing" / "report.md"], "no such folder"),
 ])
 def test_errors_are_one_line_without_a_traceback(tmp_path, example_path, make_args, message):
     r = drape_cli(*make_args(tmp_path, example_path))
@@ -65,7 +70,16 @@ def test_errors_are_one_line_without_a_traceback(tmp_path, example_path, make_ar
     assert "Traceback" not in r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], r.stderr
-    assert not (tmp_path / "z.npy").exists()
+    assert not (tmp_path / "z.npy").exists() and not (tmp_path / "missing").exists()
+    assert not list(tmp_path.glob("z.txt*"))
+
+
+def test_the_console_script_is_the_cli(example_path):
+    """make installs .venv/bin/drape (the README's commands use it)."""
+    from conftest import ROOT
+    r = subprocess.run([str(ROOT / ".venv" / "bin" / "drape"), "info", str(example_path)], capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0 and "UNTRAINED" in r.stdout, r.stderr
 
 
 def test_a_negative_gain_is_refused(example_path, tmp_path):
