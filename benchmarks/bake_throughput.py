@@ -1,8 +1,15 @@
 """Bake throughput inside Blender: Drape's bake (keys in bulk) against the same bake writing
-its keys with keyframe_insert, over one long motion on the example avatar. Prints JSON.
+its keys with keyframe_insert, over one long motion on the example avatar; and the size of the
+saved .blend per 1,000 baked frames (against the same .blend before the bake, which holds
+the motion's own keys). Prints JSON.
 
     .venv/bin/python benchmarks/bake_throughput.py --frames 10000            # bpy module
     blender -b --factory-startup --python benchmarks/bake_throughput.py -- --frames 10000
+
+keyframe_insert costs more per key the longer a curve is, so its whole bake of 10,000 frames
+takes a quarter of an hour. By default it is timed on the first --insert-frames frames (1,000)
+and extrapolated to --frames with the cost a*n + b*n^2 fitted to the time at half of them and
+at all of them; --insert-frames 0 times it over every frame.
 """
 import argparse
 import importlib
@@ -30,13 +37,36 @@ def write_long_clip(drape, frames: int, path: str) -> None:
     drape.write_bvh(path, drape._core.Motion(walk.joint_names, walk.parents, walk.offsets, rot, trans, 1 / 30))
 
 
-def keyframe_insert_way(avatar, frames, z, v):
-    """What a script without bulk access does: set the property, insert a key, every frame."""
+def keyframe_insert_way(avatar, frames, z, marks=()):
+    """What a script without bulk access does: set the property, insert a key, every frame.
+    Returns the seconds taken when the first `m` frames were done, for each m in marks."""
+    at, t0 = {}, time.perf_counter()
     for k, f in enumerate(frames):
         avatar["drape_z"] = z[k].tolist()
-        avatar["drape_v"] = v[k].tolist()
         avatar.keyframe_insert('["drape_z"]', frame=float(f), group="Drape latent z")
-        avatar.keyframe_insert('["drape_v"]', frame=float(f), group="Drape latent v")
+        if k + 1 in marks:
+            at[k + 1] = time.perf_counter() - t0
+    return at
+
+
+def extrapolated(at: dict, total: int) -> float:
+    """a*n + b*n^2 through the two timed points, at n = total."""
+    (n1, t1), (n2, t2) = sorted(at.items())
+    b = (t2 * n1 - t1 * n2) / (n1 * n2 * (n2 - n1))
+    a = t1 / n1 - b * n1
+    return a * total + b * total * total
+
+
+def blend_sizes(frames: int) -> dict:
+    """The saved .blend, uncompressed and compressed (Blender's zstd), in MB and MB per 1,000 frames."""
+    out = {}
+    for compress in (False, True):
+        path = os.path.join(tempfile.mkdtemp(), "baked.blend")
+        bpy.ops.wm.save_as_mainfile(filepath=path, compress=compress, copy=True)
+        mb = os.path.getsize(path) / 1e6
+        out["compressed" if compress else "uncompressed"] = {"MB": round(mb, 2),
+                                                            "MB_per_1k_frames": round(mb * 1000 / frames, 3)}
+    return out
 
 
 def setup(addon, example, clip, frames):
@@ -54,22 +84,28 @@ def timed_bake(addon, scene, avatar, write):
     job.sample(len(job.frames))
     job.release()
     t1 = time.perf_counter()
-    z, v = job.rollout()
+    z = job.rollout()
     t2 = time.perf_counter()
-    write(job, z, v)
+    written = write(job, z)
     t3 = time.perf_counter()
-    n = len(job.frames)
-    return {"frames": n, "seconds": t3 - t0, "frames_per_s": n / (t3 - t0),
-            "stages_s": {"read_poses": t1 - t0, "rollout": t2 - t1, "write_keys": t3 - t2}}
+    n = len(job.key_frames)
+    seconds = t3 - t0 if written is None else t2 - t0 + written
+    return {"frames": n, "seconds": seconds, "frames_per_s": n / seconds,
+            "stages_s": {"read_poses": t1 - t0, "rollout": t2 - t1, "write_keys": t3 - t2 if written is None else written}}
 
 
 def main():
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
     p = argparse.ArgumentParser()
     p.add_argument("--frames", type=int, default=10000)
+    p.add_argument("--insert-frames", type=int, default=1000,
+                   help="frames keyframe_insert is timed on, extrapolated to --frames (0: all of them)")
     p.add_argument("--zip", default=os.path.join(ROOT, "build", "drape-blender.zip"))
     p.add_argument("--example", default=os.path.join(ROOT, "examples", "drape-example.glb"))
     args = p.parse_args(argv)
+    if args.frames < 2 or not 0 <= args.insert_frames <= args.frames:
+        p.error("--frames must be at least 2 and --insert-frames between 0 and --frames")
+    sample = args.insert_frames or args.frames
     bpy.ops.wm.read_factory_settings(use_empty=True)
     addon = session.enable_addon(args.zip)
     scene = bpy.context.scene
@@ -77,16 +113,28 @@ def main():
     write_long_clip(addon.drape, args.frames, clip)
 
     avatar = setup(addon, args.example, clip, args.frames)
-    drape_way = timed_bake(addon, scene, avatar, lambda job, z, v: job.commit(z, v))
+    unbaked = blend_sizes(args.frames)
+    drape_way = timed_bake(addon, scene, avatar, lambda job, z: job.commit(z))
+    baked = blend_sizes(args.frames)
+    sizes = {"motion_only": unbaked, "baked": baked,
+             "bake_MB_per_1k_frames": {k: round((baked[k]["MB"] - unbaked[k]["MB"]) * 1000 / args.frames, 3)
+                                       for k in baked}}
+
+    def insert(job, z):
+        at = keyframe_insert_way(avatar, job.key_frames[:sample], job.at_scene_frames(z), marks=(sample // 2, sample))
+        return at[sample] if sample == args.frames else extrapolated(at, args.frames)
+
     avatar = setup(addon, args.example, clip, args.frames)
-    insert_way = timed_bake(addon, scene, avatar, lambda job, z, v: keyframe_insert_way(avatar, job.frames, z, v))
+    insert_way = timed_bake(addon, scene, avatar, insert)
+    insert_way["keyframe_insert_timed_on_frames"] = sample
     print(json.dumps({
         "blender": bpy.app.version_string,
-        "latent_dim": 128, "curves": 256,
+        "latent_dim": 128, "curves": 128,
         "drape_bake": drape_way,
         "keyframe_insert_bake": insert_way,
         "speedup_whole_bake": insert_way["seconds"] / drape_way["seconds"],
         "speedup_key_writing": insert_way["stages_s"]["write_keys"] / drape_way["stages_s"]["write_keys"],
+        "blend_file": sizes,
     }, indent=2))
 
 

@@ -1,19 +1,24 @@
 """The bake: sample the armature's evaluated pose over a frame range at the model's frame rate,
-roll the latent dynamics out in the core, and write z_t and v_t as keys on the avatar object's
-custom properties, one key at every scene frame of the range (the rollout's steps interpolated
+roll the latent dynamics out in the core, and write z_t as keys on the avatar object's custom
+property drape_z, one key at every scene frame of the range (the rollout's steps interpolated
 linearly where the scene's rate is not the model's). Nothing is written until the rollout has
 succeeded, so a cancelled or failed bake leaves the previous one as it was.
 
-A bake whose first frame lies inside the last bake (after its first frame) continues from the
-baked state there: it starts from the keyed z and v at that frame, and reads HISTORY_STEPS
-model steps of pose before it so the pose features' finite differences match the full bake's.
-Otherwise it starts from the chosen initial state and replaces the previous bake."""
+The latent velocity is not stored: both integrators step z_{t+1} = z_t + v_{t+1}, so the
+velocity at a step is the change of z over it, which the z curves already hold (and a hand
+edit of z carries into it).
+
+A bake whose first frame lies inside the last bake (at least one model step after its first
+frame) continues from the baked state there: z keyed at that frame and the velocity from z one
+model step before, reading HISTORY_STEPS model steps of pose before it so the pose features'
+finite differences match the full bake's. Otherwise it starts from the chosen initial state
+and replaces the previous bake."""
 import bpy
 import numpy as np
 
 from . import animation, armature, avatar_file
 from .core import DrapeError
-from .properties import LATENT_PROPERTY, VELOCITY_PROPERTY
+from .properties import LATENT_PROPERTY
 
 HISTORY_STEPS = 8  # more than the 3 frames the pose features' differences reach back
 _ACTION_NAME = "Drape latent"
@@ -44,7 +49,7 @@ class BakeJob:
         self.resume_state = None
         first = start
         if settings.has_bake() and abs(settings.baked_step - self.step) < 1e-6 and \
-                settings.baked_start < start <= settings.baked_end + 1e-6:
+                settings.baked_start + self.step - 1e-6 <= start <= settings.baked_end + 1e-6:
             self.resume_state = self._baked_state(start)
             history = min(HISTORY_STEPS, int(np.floor((start - settings.baked_start) / self.step + 1e-6)))
             first = start - history * self.step
@@ -56,16 +61,17 @@ class BakeJob:
         self.sampler = armature.PoseSampler(scene, settings.armature, self.frames)
 
     def _baked_state(self, frame):
-        state = []
-        for prop in (LATENT_PROPERTY, VELOCITY_PROPERTY):
-            values = []
-            for i in range(self.dynamics.latent_dim):
-                curve = animation.find_fcurve(self.avatar, f'["{prop}"]', i)
-                if curve is None:
-                    raise DrapeError(f"the earlier bake's curve {prop}[{i}] is missing; bake from the start instead")
-                values.append(curve.evaluate(frame))
-            state.append(np.array(values, dtype=np.float32))
-        return state
+        """(z, v) at `frame` from the z curves: v is z's change over the model step before it."""
+        z, z_before = [], []
+        for i in range(self.dynamics.latent_dim):
+            curve = animation.find_fcurve(self.avatar, f'["{LATENT_PROPERTY}"]', i)
+            if curve is None:
+                raise DrapeError(f"the earlier bake's curve {LATENT_PROPERTY}[{i}] is missing; "
+                                 "bake from the start instead")
+            z.append(curve.evaluate(frame))
+            z_before.append(curve.evaluate(frame - self.step))
+        z, z_before = np.array(z, dtype=np.float32), np.array(z_before, dtype=np.float32)
+        return z, z - z_before
 
     @property
     def progress(self) -> float:
@@ -80,7 +86,7 @@ class BakeJob:
         self.sampler.release()
 
     def rollout(self):
-        """The rolled-out (z, v) for the frames from the bake's start on."""
+        """The rolled-out z at the model steps from the bake's start on."""
         motion = self.sampler.motion(self.rig, 1.0 / self.dynamics.frame_rate)
         features = self.dynamics.features(motion, self.groups)[self.history:]
         s = self.settings
@@ -90,18 +96,17 @@ class BakeJob:
             init, velocity = s.init_spec(), None
         result = self.dynamics.rollout(features=features, init=init, velocity=velocity, stiffness=s.stiffness,
                                        damping=s.damping, pose_response=s.pose_response)
-        return result.z, result.v
+        return result.z
 
-    def commit(self, z, v):
+    def commit(self, z):
         """Writes the keys at every scene frame of the range. Resuming replaces keys inside the
         range only; a fresh bake replaces the previous bake entirely."""
-        z, v = self._at_scene_frames(z), self._at_scene_frames(v)
+        z = self.at_scene_frames(z)
         frames = self.key_frames
         lo, hi = frames[0], frames[-1]
-        d = self.dynamics.latent_dim
         before = {}
         try:
-            self._write(frames, lo, hi, d, z, v, before)
+            self._write(frames, lo, hi, z, before)
         except Exception:
             for curve, keys in before.items():  # put the previous bake back
                 animation.write_keys(curve, keys[:, 0], keys[:, 1])
@@ -113,7 +118,7 @@ class BakeJob:
             s.baked_start, s.baked_end = lo, hi
         s.baked_step = self.step
 
-    def _at_scene_frames(self, values):
+    def at_scene_frames(self, values):
         """The rollout's per-step values, linearly interpolated at the scene frames."""
         steps = (self.key_frames - self.frames[self.history]) / self.step
         k = np.clip(np.floor(steps + 1e-9).astype(np.int64), 0, len(values) - 1)
@@ -121,30 +126,29 @@ class BakeJob:
         nxt = np.minimum(k + 1, len(values) - 1)
         return ((1 - u) * values[k] + u * values[nxt]).astype(np.float32)
 
-    def _write(self, frames, lo, hi, d, z, v, before):
-        for prop, values in ((LATENT_PROPERTY, z), (VELOCITY_PROPERTY, v)):
-            if prop not in self.avatar or len(self.avatar[prop]) != d:
-                self.avatar[prop] = [0.0] * d
-            curves = animation.ensure_fcurves(self.avatar, _ACTION_NAME, f'["{prop}"]', d,
-                                              "Drape latent z" if prop == LATENT_PROPERTY else "Drape latent v")
-            for i, curve in enumerate(curves):
-                before[curve] = animation.read_keys(curve)
-                new_frames, new_values = frames, values[:, i]
-                if self.resume_state is not None:
-                    old = before[curve]
-                    keep = old[(old[:, 0] < lo - 1e-4) | (old[:, 0] > hi + 1e-4)]
-                    new_frames = np.concatenate([keep[:, 0], frames])
-                    new_values = np.concatenate([keep[:, 1], values[:, i]])
-                    order = np.argsort(new_frames, kind="stable")
-                    new_frames, new_values = new_frames[order], new_values[order]
-                animation.write_keys(curve, new_frames, new_values)
+    def _write(self, frames, lo, hi, z, before):
+        d = z.shape[1]
+        if LATENT_PROPERTY not in self.avatar or len(self.avatar[LATENT_PROPERTY]) != d:
+            self.avatar[LATENT_PROPERTY] = [0.0] * d
+        curves = animation.ensure_fcurves(self.avatar, _ACTION_NAME, f'["{LATENT_PROPERTY}"]', d, "Drape latent z")
+        for i, curve in enumerate(curves):
+            before[curve] = animation.read_keys(curve)
+            new_frames, new_values = frames, z[:, i]
+            if self.resume_state is not None:
+                old = before[curve]
+                keep = old[(old[:, 0] < lo - 1e-4) | (old[:, 0] > hi + 1e-4)]
+                new_frames = np.concatenate([keep[:, 0], frames])
+                new_values = np.concatenate([keep[:, 1], z[:, i]])
+                order = np.argsort(new_frames, kind="stable")
+                new_frames, new_values = new_frames[order], new_values[order]
+            animation.write_keys(curve, new_frames, new_values)
 
     def run(self):
         """The whole bake at once (scripts, batch jobs)."""
         try:
             self.sample(len(self.frames))
-            z, v = self.rollout()
+            z = self.rollout()
         finally:
             self.release()
-        self.commit(z, v)
+        self.commit(z)
         return len(self.key_frames)

@@ -178,7 +178,7 @@ class DRAPE_OT_bake(bpy.types.Operator):
             return {"RUNNING_MODAL"}
         try:
             self._end(context)
-            job.commit(*job.rollout())
+            job.commit(job.rollout())
         except _EXPECTED as e:
             return _fail(self, e)
         self.report({"INFO"}, f"baked {len(job.key_frames)} frames")

@@ -4,10 +4,9 @@ for rendering its avatars."""
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
-# Custom properties on the avatar object that hold the baked latent state, one F-curve per
+# The custom property on the avatar object that holds the baked latent, one F-curve per
 # dimension; the renderer reads whatever these curves say.
 LATENT_PROPERTY = "drape_z"
-VELOCITY_PROPERTY = "drape_v"
 
 
 def _is_armature(_self, obj):

@@ -50,13 +50,15 @@ for clip in a["clips"]:
     assert (avatar.drape.frame_start, avatar.drape.frame_end) == (scene.frame_start, scene.frame_end)
     bpy.ops.drape.bake(avatar=avatar.name)
     frames, z = keys(avatar, "drape_z")
-    _, v = keys(avatar, "drape_v")
+    assert addon.animation.find_fcurve(avatar, '["drape_v"]', 0) is None, "the velocity is z's change, not stored"
     assert np.array_equal(frames, np.arange(scene.frame_start, scene.frame_end + 1)), "keys are not one per frame"
     rig = addon.armature.rig_from_armature(arm)
     motion = core.motion_from_joint_matrices(rig, poses(scene, arm, frames), 1.0 / dynamics.frame_rate)
     features = dynamics.features(motion)
     z_ref, v_ref = core.rollout(dynamics.core, features, dynamics.z_ref[None].copy())
-    err = float(max(np.abs(z - z_ref[0]).max(), np.abs(v - v_ref[0]).max()))
+    err = float(np.abs(z - z_ref[0]).max())
+    # What lets the bake leave the velocity out: it is z's change over each step.
+    assert np.abs(np.diff(z_ref[0], axis=0) - v_ref[0][1:]).max() <= 1e-5
     assert err <= 1e-5, f"{clip}: keyed latents differ from the core rollout by {err}"
     # The armature shows the clip as the core retargets it.
     source = drape.read_bvh(clip).resample(scene.render.fps)
@@ -91,7 +93,7 @@ result["fps24"] = {"keys": len(frames), "model_steps": len(steps), "max_abs_diff
 scene, avatar = new_avatar()
 bpy.ops.drape.import_motion(filepath=a["clips"][0])
 bpy.ops.drape.bake(avatar=avatar.name)
-before = keys(avatar, "drape_z")[1], keys(avatar, "drape_v")[1], (avatar.drape.baked_start, avatar.drape.baked_end)
+before = keys(avatar, "drape_z")[1], (avatar.drape.baked_start, avatar.drape.baked_end)
 s = avatar.drape
 s.stiffness = 3.0
 job = addon.bake.BakeJob(scene, avatar)
@@ -103,8 +105,8 @@ assert not avatar.drape.mesh.hide_viewport and scene.frame_current == frame
 s.pose_response = 1e30  # the latent blows up: the rollout fails with the frame
 message = session.operator_error(lambda: bpy.ops.drape.bake(avatar=avatar.name))
 assert "non-finite" in message or "not finite" in message, message
-after = keys(avatar, "drape_z")[1], keys(avatar, "drape_v")[1], (avatar.drape.baked_start, avatar.drape.baked_end)
-assert all(np.array_equal(x, y) for x, y in zip(before[:2], after[:2])) and before[2] == after[2]
+after = keys(avatar, "drape_z")[1], (avatar.drape.baked_start, avatar.drape.baked_end)
+assert np.array_equal(before[0], after[0]) and before[1] == after[1]
 result["failure_message"] = message
 
 # A re-bake of a sub-range continues from the baked state and matches the full bake there.
@@ -112,14 +114,12 @@ s.stiffness, s.pose_response = 1.0, 1.0
 s.frame_start, s.frame_end = scene.frame_start, scene.frame_end
 bpy.ops.drape.bake(avatar=avatar.name)
 frames, z_full = keys(avatar, "drape_z")
-_, v_full = keys(avatar, "drape_v")
 lo, hi = int(frames[len(frames) // 3]), int(frames[-4])
 s.frame_start, s.frame_end = lo, hi
 bpy.ops.drape.bake(avatar=avatar.name)
 frames2, z_part = keys(avatar, "drape_z")
-_, v_part = keys(avatar, "drape_v")
 assert np.array_equal(frames, frames2)
-diff = float(max(np.abs(z_part - z_full).max(), np.abs(v_part - v_full).max()))
+diff = float(np.abs(z_part - z_full).max())
 assert diff <= 1e-6, f"the sub-range re-bake differs from the full bake by {diff}"
 assert (s.baked_start, s.baked_end) == (frames[0], frames[-1])
 # Different gains from there on change only the sub-range.
