@@ -247,3 +247,17 @@ def test_the_viewport_draws_the_gaussians_depth_tested_and_follows_frames_and_ke
     assert result["frame_change"] > 1000 and result["edited_key"] > 1000, result
     assert set(result["redraw_ms"]) == {"0", "16384", "65536", "262144"}
     assert result["f12_vs_render_frame"] == 0 and result["f12_mean"] > 0.05, result
+
+
+def test_the_bake_benchmark_runs_and_extrapolates_keyframe_insert(addon_zip, example_path, tmp_path):
+    """benchmarks/bake_throughput.py at a small size (docs/benchmarks.md runs it at 10,000 frames)."""
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "profile"))
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "bake_throughput.py"), "--frames", "300",
+                        "--insert-frames", "100", "--zip", addon_zip, "--example", str(example_path)],
+                       capture_output=True, text=True, timeout=600, env=env)
+    assert r.returncode == 0, r.stderr[-2000:]
+    result = json.loads(r.stdout[r.stdout.index("{\n"):])
+    assert result["drape_bake"]["frames"] == result["keyframe_insert_bake"]["frames"] == 300
+    assert result["keyframe_insert_bake"]["keyframe_insert_timed_on_frames"] == 100
+    assert result["keyframe_insert_bake"]["stages_s"]["write_keys"] > result["drape_bake"]["stages_s"]["write_keys"]
+    assert result["blend_file"]["bake_MB_per_1k_frames"]["uncompressed"] > 0
