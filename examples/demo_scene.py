@@ -1,9 +1,14 @@
-"""The Blender half of `make demo`, run in the bpy module (background Blender): the shipped
-Gaussian avatar walks Drape's default motion through a small set (a floor, a sun, a pillar it
-passes behind), its latent baked by the add-on, rendered through the add-on's avatar layer
-(hidden by the pillar, casting its shadow on the floor) as frames; the baked shot is saved.
+"""The Blender half of `make demo`: the shipped Gaussian avatar walks Drape's default motion
+through a small set (a floor, a sun, a pillar it passes behind), its latent baked by the
+add-on, rendered through the add-on's avatar layer (hidden by the pillar, casting its shadow
+on the floor) as frames, and/or the baked shot saved ("render", "save" in the arguments).
+
+The bpy module (5.x) renders the frames; Debian's Blender 3.4 saves the .blend when it is
+installed, because Blender opens files of its own and earlier versions only: one saved by 3.4
+opens in 3.4 and every later Blender.
 
     .venv/bin/python examples/demo_scene.py -- '{"zip": ..., "avatar": ..., "motion": ..., "out": ..., "gains": {...}}'
+    blender -b --factory-startup --python-exit-code 1 --python examples/demo_scene.py -- '{..., "render": false}'
 """
 import json
 import math
@@ -25,7 +30,12 @@ from stage import add_stage  # noqa: E402
 FIRST, LAST, STEP = 40, 256, 4  # the walk forward, the turn and the walk past the pillar
 
 bpy.ops.wm.read_factory_settings(use_empty=True)
-bpy.ops.extensions.package_install_files(filepath=a["zip"], repo="user_default", enable_on_install=True)
+if bpy.app.version >= (4, 2, 0):
+    bpy.ops.extensions.package_install_files(filepath=a["zip"], repo="user_default", enable_on_install=True)
+else:  # a legacy add-on (the caller points BLENDER_USER_SCRIPTS at the private profile)
+    import addon_utils
+    bpy.ops.preferences.addon_install(filepath=a["zip"], overwrite=True)
+    addon_utils.enable("drape_blender", default_set=True)
 scene = bpy.context.scene
 scene.render.fps, scene.render.fps_base = 30, 1.0
 bpy.ops.drape.import_avatar(filepath=a["avatar"])
@@ -64,13 +74,20 @@ scene.view_settings.view_transform, scene.view_settings.look = "Standard", "None
 bpy.ops.drape.setup_render()
 
 frames_dir = os.path.join(a["out"], "shot")
-os.makedirs(frames_dir, exist_ok=True)
 scene.frame_start, scene.frame_end, scene.frame_step = FIRST, LAST, STEP
 scene.render.filepath = os.path.join(frames_dir, "frame_")
 scene.render.image_settings.file_format = "PNG"
-bpy.ops.render.render(animation=True)
-blend = os.path.join(a["out"], "drape-demo.blend")
-bpy.ops.wm.save_as_mainfile(filepath=blend)
+if a.get("render", True):
+    os.makedirs(frames_dir, exist_ok=True)
+    bpy.ops.render.render(animation=True)
+blend = None
+if a.get("save", True):
+    blend = os.path.join(a["out"], "drape-demo.blend")
+    bpy.context.preferences.filepaths.save_version = 0  # no .blend1 beside it
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    bpy.ops.file.make_paths_relative()  # the avatar file and the frames' folder, relative to the .blend
+    bpy.ops.wm.save_mainfile()
 frames = list(range(FIRST, LAST + 1, STEP))
-print(json.dumps({"blend": blend, "frames_dir": frames_dir, "frames": frames, "fps": 30 / STEP,
-                  "trained": avatar.drape.trained, "heading_deg": math.degrees(camera.matrix_world.to_euler().z)}))
+print(json.dumps({"blend": blend, "blender": bpy.app.version_string, "frames_dir": frames_dir, "frames": frames,
+                  "fps": 30 / STEP, "trained": avatar.drape.trained,
+                  "heading_deg": math.degrees(camera.matrix_world.to_euler().z)}))

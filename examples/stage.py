@@ -21,4 +21,8 @@ def add_stage(scene, width: int, height: int, world_colour=(0.6, 0.65, 0.7), flo
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.world = bpy.data.worlds.new("World")
     scene.world.color = world_colour
+    # A new world renders its nodes' Background from Blender 5 on and its colour before: set both,
+    # so a .blend saved in 3.4 and opened later looks as it did.
+    scene.world.use_nodes = True
+    scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (*world_colour, 1.0)
     return camera

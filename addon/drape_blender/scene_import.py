@@ -46,7 +46,7 @@ def import_avatar(path: str, scene, collection):
     arm.parent = avatar
     s = avatar.drape
     s.is_avatar = True
-    s.file = avatar_file.image_for(bpy.path.abspath(path))
+    s.file = avatar_file.image_for(os.path.abspath(bpy.path.abspath(path)))  # not relative to the working folder
     s.trained = model.trained
     s.armature = arm
     s.mesh = meshes[0] if meshes else None

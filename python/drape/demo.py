@@ -105,28 +105,43 @@ def _blender_scene(out: Path, motion_path: Path, gains: dict) -> dict:
     """The shipped avatar walking the same motion in a small Blender set, through the add-on in
     background Blender (examples/demo_scene.py): frames, a GIF and a strip, and the baked .blend."""
     import json
+    import os
+    import shutil
     import subprocess
     import sys
+    import tempfile
 
     from .render_avatar import write_animation
 
     if not ADDON_ZIP.exists():
         print(f"blender  skipped: {ADDON_ZIP} is missing (make build makes it)")
         return {}
-    args = json.dumps({"zip": str(ADDON_ZIP), "avatar": str(AVATAR), "motion": str(motion_path), "out": str(out),
-                       "gains": gains})
-    r = subprocess.run([sys.executable, str(ROOT / "examples" / "demo_scene.py"), "--", args], capture_output=True,
-                       text=True, timeout=1200)
-    lines = [l for l in r.stdout.splitlines() if l.startswith("{")]
-    if r.returncode != 0 or not lines:
-        raise RuntimeError(f"the Blender demo scene failed:\n{(r.stdout + r.stderr)[-3000:]}")
-    shot = json.loads(lines[-1])
+    script = ROOT / "examples" / "demo_scene.py"
+    debian_blender = shutil.which("blender")
+
+    def scene_in(command: list, **flags) -> dict:
+        args = json.dumps({"zip": str(ADDON_ZIP), "avatar": str(AVATAR), "motion": str(motion_path), "out": str(out),
+                           "gains": gains, **flags})
+        profile = tempfile.mkdtemp(prefix="drape-demo-profile-")  # neither needs nor touches the user's Blender
+        env = dict(os.environ, BLENDER_USER_SCRIPTS=os.path.join(profile, "scripts"),
+                   BLENDER_USER_CONFIG=os.path.join(profile, "config"))
+        r = subprocess.run([*command, str(script), "--", args], capture_output=True, text=True, timeout=1200, env=env)
+        lines = [l for l in r.stdout.splitlines() if l.startswith("{")]
+        if r.returncode != 0 or not lines:
+            raise RuntimeError(f"the Blender demo scene failed:\n{(r.stdout + r.stderr)[-3000:]}")
+        return json.loads(lines[-1])
+
+    shot = scene_in([sys.executable], save=debian_blender is None)
+    if debian_blender:
+        shot["blend"] = scene_in([debian_blender, "-b", "--factory-startup", "--python-exit-code", "1", "--python"],
+                                 render=False)["blend"]
     paths = [Path(shot["frames_dir"]) / f"frame_{f:04d}.png" for f in shot["frames"]]
     gif = out / "blender-shot.gif"
     write_animation(paths, str(gif), shot["fps"], shot["trained"])
     strip = out / "blender-shot.png"
     _shot_strip(strip, paths, shot["trained"])
-    print(f"blender  {shot['blend']} (baked and set up for rendering; open it in Blender with the add-on)")
+    opens = "Blender 3.4 and later" if debian_blender else "Blender 5.0 and later"
+    print(f"blender  {shot['blend']} (baked and set up for rendering; opens in {opens}, with the add-on)")
     print(f"shot     {shot['frames_dir']} ({len(paths)} frames), {gif}, {strip}")
     return {"blend": shot["blend"], "shot_gif": str(gif), "shot_strip": str(strip)}
 

@@ -124,3 +124,27 @@ def test_demo_writes_latents_a_plot_and_a_baked_blend(tmp_path, example_path):
     for name in ("latents.npz", "latents.png", "drape-demo.blend", "blender-shot.gif", "blender-shot.png"):
         assert (tmp_path / name).stat().st_size > 0, name
     assert "UNTRAINED" in r.stdout
+    import shutil
+    if shutil.which("blender") is None:
+        return
+    # Saved by Debian's Blender 3.4, so 3.4 and every later Blender open it; F12 there shows the shot.
+    blend = tmp_path / "drape-demo.blend"
+    assert blend.read_bytes()[:12] == b"BLENDER-v304" and "opens in Blender 3.4 and later" in r.stdout
+    import os
+    env = dict(os.environ, BLENDER_USER_SCRIPTS=str(tmp_path / "profile" / "scripts"),
+               BLENDER_USER_CONFIG=str(tmp_path / "profile" / "config"))
+    zip_path = ROOT / "build" / "drape-blender.zip"
+    subprocess.run(["blender", "-b", "--factory-startup", "--python-expr",
+                    f"import bpy; bpy.ops.preferences.addon_install(filepath={str(zip_path)!r})"],
+                   check=True, capture_output=True, env=env, timeout=300)
+    f12 = subprocess.run(["blender", "-b", str(blend), "--addons", "drape_blender", "--python-exit-code", "1",
+                          "--render-output", str(tmp_path / "f12_"), "-f", "100"],
+                         capture_output=True, text=True, env=env, timeout=600)
+    assert f12.returncode == 0, (f12.stdout + f12.stderr)[-3000:]
+    from PIL import Image
+    with Image.open(tmp_path / "f12_0100.png") as im:
+        shot = np.asarray(im.convert("RGB"), dtype=np.float32) / 255
+    with Image.open(tmp_path / "shot" / "frame_0100.png") as im:  # the bpy module's frame of the demo
+        demo = np.asarray(im.convert("RGB"), dtype=np.float32) / 255
+    assert shot.shape == demo.shape and shot.std() > 0.05
+    assert np.abs(shot - demo).mean() < 0.05, np.abs(shot - demo).mean()
