@@ -131,12 +131,31 @@ void bind_rig(py::module_& m) {
   m.def("match_joints", [](const Motion& source, const JointGroups& sg, const Rig& target, const JointGroups& tg) {
         return from_ints(match_joints(source.skeleton, sg, target.skeleton(), tg));
       }, py::arg("source"), py::arg("source_groups"), py::arg("target"), py::arg("target_groups"));
+  m.def("match_joints", [](const Rig& source, const JointGroups& sg, const Rig& target, const JointGroups& tg) {
+        return from_ints(match_joints(source.skeleton(), sg, target.skeleton(), tg));
+      }, py::arg("source"), py::arg("source_groups"), py::arg("target"), py::arg("target_groups"));
   m.def("retarget", [](const Motion& source, const JointGroups& sg, const Rig& target, const JointGroups& tg,
                        const IntArray& match) {
         const std::vector<int> mv = to_ints(match, target.joint_count(), "match");
         py::gil_scoped_release release;
         return retarget(source, sg, target.skeleton(), tg, mv);
       }, py::arg("source"), py::arg("source_groups"), py::arg("target"), py::arg("target_groups"), py::arg("match"));
+  m.def("retarget_plan", [](const Rig& source, const JointGroups& sg, const Rig& target, const JointGroups& tg,
+                            const IntArray& match) {
+        const RetargetPlan plan = retarget_plan(source.skeleton(), sg, target.skeleton(), tg,
+                                                to_ints(match, target.joint_count(), "match"));
+        py::dict d;
+        d["match"] = from_ints(plan.source_of_target);
+        d["corrections"] = from_quats(plan.corrections, target.joint_count(), 1).reshape({target.joint_count(), 4});
+        d["scale"] = plan.scale;
+        d["source_pelvis"] = plan.source_pelvis;
+        d["target_pelvis"] = plan.target_pelvis;
+        d["mover"] = plan.mover;
+        return d;
+      }, py::arg("source"), py::arg("source_groups"), py::arg("target"), py::arg("target_groups"), py::arg("match"),
+      "How `target` follows `source` (both rigs, rig space): per target joint its source joint (match) and the "
+      "rest-direction correction (w x y z, world-aligned), the pelvis scale, the two pelvis joints and the joint "
+      "whose translation moves the target's pelvis. retarget() applies the same plan.");
 }
 
 }  // namespace drape

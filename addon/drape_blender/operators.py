@@ -1,4 +1,4 @@
-"""Operators: import (avatar, rig, motion), bake, and packing the avatar file. Each reports a failure as one line naming
+"""Operators: import (avatar, rig, motion), bake, packing the avatar file, following a character. Each reports a failure as one line naming
 the problem and leaves the scene as it was."""
 import os
 import sys
@@ -8,7 +8,7 @@ import bpy
 from bpy.props import EnumProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
-from . import avatar_file, bake, motion_import, scene_import
+from . import avatar_file, bake, follow, motion_import, scene_import
 from .core import DrapeError, _core
 
 _EXPECTED = (DrapeError, OSError, ValueError, RuntimeError)
@@ -24,6 +24,15 @@ def _fail(op, error) -> set:
 # A fixed list: Blender keeps pointers into enum items, so they must outlive every redraw.
 _GROUP_ITEMS = [("AUTO", "Auto", "Recognise the skeleton by its joint names")] + [
     (name, name, f"The '{name}' joint-name preset") for name in _core.group_preset_names()]
+
+
+# The `avatar` argument of the operators that act on one avatar.
+_AVATAR_NAME = StringProperty(name="Avatar", default="", description="Name of the avatar object (default: the active one)")
+
+
+def _named_avatar(op, context):
+    """The avatar op.avatar names, or the active object's avatar."""
+    return scene_import.avatar_of(bpy.data.objects.get(op.avatar) if op.avatar else context.active_object)
 
 
 def _groups(mapping_path: str, preset: str):
@@ -125,9 +134,9 @@ class DRAPE_OT_bake(bpy.types.Operator):
                 raise DrapeError(f"no object named '{self.avatar}'")
         else:
             obj = context.active_object
-        found = scene_import.avatar_of(obj)
+        found = scene_import.avatar_for(obj)
         if found is None:
-            raise DrapeError("select a Drape avatar (or give its name) to bake")
+            raise DrapeError("select a Drape avatar, or the armature an avatar follows, or give the avatar's name")
         return found
 
     def execute(self, context):
@@ -191,10 +200,10 @@ class DRAPE_OT_pack_avatar_file(bpy.types.Operator):
     bl_idname = "drape.pack_avatar_file"
     bl_label = "Pack Avatar File"
     bl_options = {"REGISTER", "UNDO"}
-    avatar: StringProperty(name="Avatar", default="", description="Name of the avatar object (default: the active one)")
+    avatar: _AVATAR_NAME
 
     def execute(self, context):
-        avatar = scene_import.avatar_of(bpy.data.objects.get(self.avatar) if self.avatar else context.active_object)
+        avatar = _named_avatar(self, context)
         if avatar is None or avatar.drape.file is None:
             return _fail(self, "select a Drape avatar with an avatar file to pack")
         image = avatar.drape.file
@@ -210,6 +219,52 @@ class DRAPE_OT_pack_avatar_file(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class DRAPE_OT_follow_armature(bpy.types.Operator):
+    """Make the avatar follow a character's armature live (its actions, NLA and constraints),
+    retargeted through the joint groups; the avatar's own animation is set aside"""
+    bl_idname = "drape.follow_armature"
+    bl_label = "Follow Armature"
+    bl_options = {"REGISTER", "UNDO"}
+    avatar: _AVATAR_NAME
+    source: StringProperty(name="Armature", default="",
+                           description="Name of the armature to follow (default: the avatar's Character field)")
+    source_groups: EnumProperty(name="Character skeleton", items=_GROUP_ITEMS,
+                                description="Which joint-name preset the character's armature follows")
+    mapping: StringProperty(name="Character map", subtype="FILE_PATH", default="",
+                            description="JSON file mapping each of the 14 groups to the character's bones "
+                                        "(overrides the preset)")
+
+    def execute(self, context):
+        avatar = _named_avatar(self, context)
+        if avatar is None:
+            return _fail(self, f"no avatar named '{self.avatar}'" if self.avatar else "select a Drape avatar")
+        source = bpy.data.objects.get(self.source) if self.source else avatar.drape.follow_source
+        if self.source and source is None:
+            return _fail(self, f"no object named '{self.source}'")
+        try:
+            joints = follow.follow(avatar, source, _groups(self.mapping, self.source_groups))
+        except _EXPECTED as e:
+            return _fail(self, e)
+        avatar.drape.follow_source = source
+        self.report({"INFO"}, f"'{avatar.name}' follows '{source.name}' ({joints} joints)")
+        return {"FINISHED"}
+
+
+class DRAPE_OT_stop_following(bpy.types.Operator):
+    """Stop following the character: the avatar's armature moves by its own animation again"""
+    bl_idname = "drape.stop_following"
+    bl_label = "Stop Following"
+    bl_options = {"REGISTER", "UNDO"}
+    avatar: _AVATAR_NAME
+
+    def execute(self, context):
+        avatar = _named_avatar(self, context)
+        if avatar is None:
+            return _fail(self, "select a Drape avatar")
+        follow.release(avatar)
+        return {"FINISHED"}
+
+
 def _import_menu(self, _context):
     self.layout.operator(DRAPE_OT_import_avatar.bl_idname, text="Drape Avatar (.glb)")
     self.layout.operator(DRAPE_OT_import_rig.bl_idname, text="Rig via Drape (.glb/.gltf)")
@@ -217,7 +272,7 @@ def _import_menu(self, _context):
 
 
 _classes = (DRAPE_OT_import_avatar, DRAPE_OT_import_rig, DRAPE_OT_import_motion, DRAPE_OT_bake,
-            DRAPE_OT_pack_avatar_file)
+            DRAPE_OT_pack_avatar_file, DRAPE_OT_follow_armature, DRAPE_OT_stop_following)
 
 
 def register():

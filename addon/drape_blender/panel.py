@@ -4,6 +4,7 @@ and the scene's avatar rendering."""
 import bpy
 
 from . import avatar_file, avatar_layer, scene_import
+from .core import DrapeError
 
 
 def draw_avatar(layout, avatar):
@@ -20,6 +21,13 @@ def draw_avatar(layout, avatar):
         row.operator("drape.pack_avatar_file", text="", icon="PACKAGE" if packed else "UGLYPACKAGE").avatar = avatar.name
         layout.label(text=f"File {avatar_file.describe(s.file)}")
     layout.prop(s, "armature")
+    row = layout.row(align=True)
+    if s.follows is not None:
+        row.label(text=f"Follows {s.follows.name}", icon="CON_CHILDOF")
+        row.operator("drape.stop_following", text="", icon="X").avatar = avatar.name
+    else:
+        row.prop(s, "follow_source", text="")
+        row.operator("drape.follow_armature", text="Follow", icon="CON_CHILDOF").avatar = avatar.name
 
     box = layout.box()
     box.label(text="Bake")
@@ -66,7 +74,11 @@ class DRAPE_PT_sidebar(bpy.types.Panel):
     bl_category = "Drape"
 
     def draw(self, context):
-        avatar = scene_import.avatar_of(context.active_object)
+        try:
+            avatar = scene_import.avatar_for(context.active_object)
+        except DrapeError as e:  # several avatars follow the selected armature
+            self.layout.label(text=str(e), icon="INFO")
+            return
         if avatar is None:
             self.layout.label(text="Select a Drape avatar", icon="INFO")
             self.layout.operator("drape.import_avatar", icon="IMPORT")

@@ -13,6 +13,10 @@ def _is_armature(_self, obj):
     return obj.type == "ARMATURE"
 
 
+def _is_foreign_armature(self, obj):
+    return obj.type == "ARMATURE" and obj != self.armature
+
+
 def _is_mesh(_self, obj):
     return obj.type == "MESH"
 
@@ -27,6 +31,12 @@ class DrapeAvatarSettings(bpy.types.PropertyGroup):
     armature: PointerProperty(name="Armature", type=bpy.types.Object, poll=_is_armature,
                               description="The armature whose evaluated pose drives the dynamics")
     mesh: PointerProperty(name="Template mesh", type=bpy.types.Object, poll=_is_mesh)
+    follow_source: PointerProperty(name="Character", type=bpy.types.Object, poll=_is_foreign_armature,
+                                   description="An armature in the scene for the avatar to follow (then press Follow)")
+    follows: PointerProperty(type=bpy.types.Object, options={"HIDDEN"},
+                             description="The armature the avatar's armature follows through constraints (follow.py)")
+    parked_action: PointerProperty(type=bpy.types.Action, options={"HIDDEN"},
+                                   description="The avatar armature's own action, set aside while it follows")
 
     frame_start: IntProperty(name="Start", default=1, description="First frame of the bake")
     frame_end: IntProperty(name="End", default=250, description="Last frame of the bake")

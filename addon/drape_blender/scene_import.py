@@ -4,7 +4,7 @@ import os
 
 import bpy
 
-from . import avatar_file, build
+from . import avatar_file, build, follow
 from .core import DrapeError, _core, avatar as drape_avatar
 
 
@@ -64,6 +64,18 @@ def avatar_of(obj):
             return obj
         obj = obj.parent
     return None
+
+
+def avatar_for(obj):
+    """The avatar `obj` belongs to, or else the one avatar that follows armature `obj`."""
+    avatar = avatar_of(obj)
+    if avatar is not None:
+        return avatar
+    following = follow.avatars_following(obj)
+    if len(following) > 1:
+        raise DrapeError(f"{len(following)} avatars follow '{obj.name}' "
+                         f"({', '.join(sorted(a.name for a in following))}): select one")
+    return following[0] if following else None
 
 
 def armature_of(obj):

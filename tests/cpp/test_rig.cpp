@@ -230,6 +230,14 @@ TEST(Retarget, AnAPoseRigFollowsATPoseClipsBoneDirections) {
   // Twice the size walks twice as far.
   const int hips = clip.skeleton.find("Hips");
   EXPECT_LT((moved.translation(40, hips) - 2.0 * clip.translation(40, hips)).norm(), 1e-6);
+  // The plan the add-on's constraints are built from says the same: the scale, the lowered
+  // forearm's correction (40 degrees), none for the spine, the hips as the joint that moves.
+  const RetargetPlan plan = retarget_plan(clip.skeleton, g, a, g, match_joints(clip.skeleton, g, a, g));
+  EXPECT_NEAR(plan.scale, 2.0, 1e-9);
+  EXPECT_EQ(plan.mover, hips);
+  EXPECT_EQ(plan.source_pelvis, hips);
+  EXPECT_NEAR(angle_between(plan.corrections[fore], Quat::Identity()), 40 * M_PI / 180, 1e-9);
+  EXPECT_LT(angle_between(plan.corrections[clip.skeleton.find("Spine")], Quat::Identity()), 1e-9);
 }
 
 TEST(Retarget, AGroupMissingOnEitherSideIsNamed) {

@@ -122,6 +122,19 @@ def test_the_avatar_file_is_relative_packable_and_survives_a_project_move(host, 
     assert result["made_relative"] == [False, "//avatars/hero.glb"]
 
 
+@pytest.mark.parametrize("host", HOSTS)
+def test_any_armature_drives_an_avatar_live_and_its_bake(host, addon_zip, example_path, tmp_path):
+    witch = next(r for r in RIGS if "witch" in r.name)
+    result = run_in_blender(host, "check_follow.py", {"zip": addon_zip, "example": str(example_path), "rig": str(witch),
+                                                     "clip": str(MOCAP[0])}, tmp_path)
+    assert result["pose"]["rotation_rad"] < 1e-3 and result["pose"]["position_m"] < 1e-4, result["pose"]
+    assert result["bake_keys"] == 90 and result["bake_vs_core"] < 1e-3, result
+    assert result["released"]
+    errors = result["errors"]
+    assert "own armature" in errors["own armature"] and "armature" in errors["a mesh"], errors
+    assert "scaled" in errors["scaled"], errors
+
+
 def test_the_interactive_bake_cancels_with_esc_and_is_one_undo_step(addon_zip, example_path, tmp_path):
     """In Blender's real UI: Debian's Blender on a virtual X server, with simulated key presses."""
     result = run_in_blender_ui("check_modal.py", {"zip": addon_zip, "example": str(example_path),

@@ -69,10 +69,9 @@ std::vector<int> match_joints(const Skeleton& source, const JointGroups& source_
   return match;
 }
 
-Motion retarget(const Motion& source, const JointGroups& source_groups, const Skeleton& target,
-                const JointGroups& target_groups, const std::vector<int>& source_of_target) {
-  source.validate();
-  const int J = target.joint_count(), S = source.joints();
+RetargetPlan retarget_plan(const Skeleton& source, const JointGroups& source_groups, const Skeleton& target,
+                           const JointGroups& target_groups, const std::vector<int>& source_of_target) {
+  const int J = target.joint_count(), S = source.joint_count();
   if (int(target.parents.size()) != J || int(target.offsets.size()) != J)
     throw Error("retarget: the target skeleton's arrays disagree on the joint count");
   for (int j = 0; j < J; ++j)
@@ -83,14 +82,16 @@ Motion retarget(const Motion& source, const JointGroups& source_groups, const Sk
   if (int(source_of_target.size()) != J) throw Error("retarget: the joint match must list every target joint");
   for (int m : source_of_target)
     if (m < -1 || m >= S) throw Error("retarget: the joint match names a source joint that does not exist");
-  const std::vector<Vec3> src_rest = rest_positions(source.skeleton), tgt_rest = rest_positions(target);
+  const std::vector<Vec3> src_rest = rest_positions(source), tgt_rest = rest_positions(target);
 
+  RetargetPlan plan;
+  plan.source_of_target = source_of_target;
   // Rest-direction corrections: a bone points at its nearest matched descendant, preferring one
   // in its own group, then one in the core or head groups (so a chest points up its neck, not
   // along an arm). Joints with none inherit their parent's correction.
-  std::vector<Quat> correction(std::size_t(J), Quat::Identity());
+  plan.corrections.assign(std::size_t(J), Quat::Identity());
   for (int j = 0; j < J; ++j) {
-    if (target.parents[j] >= 0) correction[j] = correction[target.parents[j]];
+    if (target.parents[j] >= 0) plan.corrections[j] = plan.corrections[target.parents[j]];
     if (source_of_target[j] < 0) continue;
     int best = -1, best_rank = 3;
     for (int d = j + 1; d < J; ++d) {
@@ -102,15 +103,25 @@ Motion retarget(const Motion& source, const JointGroups& source_groups, const Sk
     if (best < 0) continue;
     const Vec3 t_dir = tgt_rest[best] - tgt_rest[j];
     const Vec3 s_dir = src_rest[source_of_target[best]] - src_rest[source_of_target[j]];
-    if (t_dir.norm() > 1e-9 && s_dir.norm() > 1e-9) correction[j] = Quat::FromTwoVectors(t_dir, s_dir);
+    if (t_dir.norm() > 1e-9 && s_dir.norm() > 1e-9) plan.corrections[j] = Quat::FromTwoVectors(t_dir, s_dir);
   }
 
-  const int src_pelvis = pelvis_of(source.skeleton, source_groups), tgt_pelvis = pelvis_of(target, target_groups);
-  const double src_height = pelvis_height(source.skeleton, source_groups);
-  const double scale = src_height > 1e-9 ? pelvis_height(target, target_groups) / src_height : 1.0;
-  int mover = tgt_pelvis;
-  while (target.parents[mover] >= 0) mover = target.parents[mover];
+  plan.source_pelvis = pelvis_of(source, source_groups);
+  plan.target_pelvis = pelvis_of(target, target_groups);
+  const double src_height = pelvis_height(source, source_groups);
+  plan.scale = src_height > 1e-9 ? pelvis_height(target, target_groups) / src_height : 1.0;
+  plan.mover = plan.target_pelvis;
+  while (target.parents[plan.mover] >= 0) plan.mover = target.parents[plan.mover];
+  return plan;
+}
 
+Motion retarget(const Motion& source, const Skeleton& target, const RetargetPlan& plan) {
+  source.validate();
+  const int J = target.joint_count(), S = source.joints();
+  if (int(plan.source_of_target.size()) != J || int(plan.corrections.size()) != J)
+    throw Error("retarget: the plan was made for another target skeleton");
+  for (int m : plan.source_of_target)
+    if (m >= S) throw Error("retarget: the plan was made for another source skeleton");
   Motion out;
   out.skeleton = target;
   out.frames = source.frames;
@@ -127,18 +138,23 @@ Motion retarget(const Motion& source, const JointGroups& source_groups, const Sk
     }
     const std::size_t row = std::size_t(f) * J;
     for (int j = 0; j < J; ++j) {
-      const int p = target.parents[j], m = source_of_target[j];
-      global[j] = m >= 0 ? (src_global[m] * correction[j]).normalized() : p < 0 ? Quat::Identity() : global[p];
+      const int p = target.parents[j], m = plan.source_of_target[j];
+      global[j] = m >= 0 ? (src_global[m] * plan.corrections[j]).normalized() : p < 0 ? Quat::Identity() : global[p];
       out.rotations[row + j] = p < 0 ? global[j] : (global[p].conjugate() * global[j]).normalized();
       out.translations[row + j] = target.offsets[j];
       pos[j] = p < 0 ? target.offsets[j] : Vec3(pos[p] + global[p] * target.offsets[j]);
     }
     // The pelvis goes where the source's does by moving the root of its tree, so joints that
     // hang from that root beside the pelvis (Quaternius's legs) come along.
-    out.translations[row + mover] += scale * src_pos[src_pelvis] - pos[tgt_pelvis];
+    out.translations[row + plan.mover] += plan.scale * src_pos[plan.source_pelvis] - pos[plan.target_pelvis];
   }
   out.validate();
   return out;
+}
+
+Motion retarget(const Motion& source, const JointGroups& source_groups, const Skeleton& target,
+                const JointGroups& target_groups, const std::vector<int>& source_of_target) {
+  return retarget(source, target, retarget_plan(source.skeleton, source_groups, target, target_groups, source_of_target));
 }
 
 }  // namespace drape
