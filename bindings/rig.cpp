@@ -98,10 +98,28 @@ void bind_rig(py::module_& m) {
       .def_property_readonly("weights", [](const RigMesh& r) { return rows_of(r.weights, 4); })
       .def_property_readonly("triangles", [](const RigMesh& r) { return rows_of(r.triangles, 3); })
       .def_property_readonly("triangle_parts", [](const RigMesh& r) { return from_ints(r.triangle_parts); })
+      .def_property_readonly("part_materials", [](const RigMesh& r) { return from_ints(r.part_materials); },
+                             "per part (glTF primitive), its index in Rig.materials or -1; empty when none")
       .def("__repr__", [](const RigMesh& r) {
         return "<drape.RigMesh '" + r.name + "' " + std::to_string(r.vertices()) + " vertices, " +
                std::to_string(r.triangles.size() / 3) + " triangles>";
       });
+  py::class_<RigTexture>(m, "RigTexture", "A texture's image as the glTF file holds it.")
+      .def_readonly("name", &RigTexture::name)
+      .def_readonly("mime_type", &RigTexture::mime_type)
+      .def_readonly("uri", &RigTexture::uri, "for an image kept beside the file: its URI, relative to the file")
+      .def_property_readonly("encoded", [](const RigTexture& t) {
+        return py::bytes(reinterpret_cast<const char*>(t.encoded.data()), t.encoded.size());
+      }, "the encoded image (PNG, JPEG), or empty for an image beside the file");
+  py::class_<RigMaterial>(m, "RigMaterial", "The base colour, texture and surface settings of a glTF material.")
+      .def_readonly("name", &RigMaterial::name)
+      .def_readonly("base_color", &RigMaterial::base_color, "linear RGBA factor")
+      .def_readonly("base_color_texture", &RigMaterial::base_color_texture, "index into Rig.textures, or -1")
+      .def_readonly("metallic", &RigMaterial::metallic)
+      .def_readonly("roughness", &RigMaterial::roughness)
+      .def_readonly("alpha_mode", &RigMaterial::alpha_mode)
+      .def_readonly("alpha_cutoff", &RigMaterial::alpha_cutoff)
+      .def_readonly("double_sided", &RigMaterial::double_sided);
   py::class_<Rig>(m, "Rig", "Joints with a rest pose in rig space (Y up, metres) and the meshes skinned to them.")
       .def(py::init(&make_rig), py::arg("joint_names"), py::arg("parents"), py::arg("rest_rotations"),
            py::arg("rest_positions"), py::arg("meshes") = std::vector<RigMesh>())
@@ -111,6 +129,8 @@ void bind_rig(py::module_& m) {
                              "(joints, 4) rig-space rotations at rest, w x y z")
       .def_property_readonly("rest_positions", [](const Rig& r) { return from_vec3s(r.rest_positions, {r.joint_count(), 3}); })
       .def_readonly("meshes", &Rig::meshes)
+      .def_readonly("materials", &Rig::materials)
+      .def_readonly("textures", &Rig::textures)
       .def_property_readonly("offsets", [](const Rig& r) { return from_vec3s(r.skeleton().offsets, {r.joint_count(), 3}); },
                              "(joints, 3) world-aligned offsets from each parent (a root's: its rest position)")
       .def("__repr__", [](const Rig& r) {

@@ -1,5 +1,8 @@
-"""Builds Blender objects from a core Rig: an armature at the rig's rest pose, and its meshes
-skinned to it (vertex groups, Armature modifier, UVs)."""
+"""Builds Blender objects from a core Rig: an armature at the rig's rest pose, its meshes
+skinned to it (vertex groups, Armature modifier, UVs), and their glTF materials."""
+import os
+import urllib.parse
+
 import bpy
 import numpy as np
 from mathutils import Matrix, Quaternion
@@ -66,8 +69,62 @@ def build_armature(rig, name: str, collection, source: str = "rig"):
     return obj
 
 
-def build_mesh(rig_mesh, joint_names, armature_obj, collection):
-    """A mesh object at the rest pose, parented to and deformed by `armature_obj`."""
+def build_materials(rig, source: str) -> tuple[list, list]:
+    """Blender materials for the rig's glTF materials (index for index), and warnings. Base
+    colour, metallic and roughness go on a Principled BSDF, the base colour texture (packed
+    from the file's bytes, or loaded from beside the file) multiplied by the factor."""
+    images, warnings = [], []
+    for texture in rig.textures:
+        if texture.encoded:
+            image = bpy.data.images.new(texture.name, 8, 8)
+            image.pack(data=texture.encoded, data_len=len(texture.encoded))
+            image.source = "FILE"
+        else:
+            path = os.path.join(os.path.dirname(os.path.abspath(source)), urllib.parse.unquote(texture.uri))
+            try:
+                image = bpy.data.images.load(path, check_existing=True)
+            except RuntimeError:
+                image = None
+                warnings.append(f"texture '{texture.uri}' is not beside {source}: its materials show their base colour")
+        images.append(image)
+    return [_material(m, images[m.base_color_texture] if m.base_color_texture >= 0 else None)
+            for m in rig.materials], warnings
+
+
+def _material(spec, image):
+    material = bpy.data.materials.new(spec.name)
+    material.use_nodes = True
+    material.diffuse_color = tuple(spec.base_color)  # the viewport's Solid shading
+    material.use_backface_culling = not spec.double_sided
+    nodes, links = material.node_tree.nodes, material.node_tree.links
+    bsdf = next(n for n in nodes if n.type == "BSDF_PRINCIPLED")
+    bsdf.inputs["Base Color"].default_value = tuple(spec.base_color)
+    bsdf.inputs["Metallic"].default_value = spec.metallic
+    bsdf.inputs["Roughness"].default_value = spec.roughness
+    bsdf.inputs["Alpha"].default_value = spec.base_color[3]
+    if image is not None:
+        texture = nodes.new("ShaderNodeTexImage")
+        texture.image, texture.location = image, (-600, 300)
+        colour = texture.outputs["Color"]
+        if tuple(spec.base_color[:3]) != (1.0, 1.0, 1.0):
+            mix = nodes.new("ShaderNodeMix")  # texture x factor, as glTF defines the base colour
+            mix.data_type, mix.blend_type, mix.location = "RGBA", "MULTIPLY", (-300, 300)
+            mix.inputs["Factor"].default_value = 1.0
+            links.new(colour, mix.inputs[6])
+            mix.inputs[7].default_value = tuple(spec.base_color)
+            colour = mix.outputs[2]
+        links.new(colour, bsdf.inputs["Base Color"])
+        if spec.alpha_mode != "OPAQUE":
+            links.new(texture.outputs["Alpha"], bsdf.inputs["Alpha"])
+    if spec.alpha_mode != "OPAQUE" and hasattr(material, "blend_method"):
+        material.blend_method = "BLEND" if spec.alpha_mode == "BLEND" else "CLIP"
+        material.alpha_threshold = spec.alpha_cutoff
+    return material
+
+
+def build_mesh(rig_mesh, joint_names, armature_obj, collection, materials=()):
+    """A mesh object at the rest pose, parented to and deformed by `armature_obj`, each glTF
+    part with its material."""
     positions = axes.points_to_blender(rig_mesh.positions)
     triangles = np.asarray(rig_mesh.triangles)
     mesh = bpy.data.meshes.new(rig_mesh.name)
@@ -78,6 +135,14 @@ def build_mesh(rig_mesh, joint_names, armature_obj, collection):
         layer = mesh.uv_layers.new(name="UVMap")
         layer.data.foreach_set("uv", uv[triangles.reshape(-1)].reshape(-1))
     mesh.polygons.foreach_set("use_smooth", np.ones(len(triangles), dtype=bool))
+    part_materials = np.asarray(rig_mesh.part_materials)
+    if len(part_materials) and len(materials):
+        used = sorted({int(k) for k in part_materials if k >= 0})
+        slot = {k: i for i, k in enumerate(used)}
+        for k in used:
+            mesh.materials.append(materials[k])
+        per_part = np.array([slot.get(int(k), 0) for k in part_materials], dtype=np.int32)
+        mesh.polygons.foreach_set("material_index", per_part[np.asarray(rig_mesh.triangle_parts)])
     mesh.validate()
     mesh.update()
     obj = bpy.data.objects.new(rig_mesh.name, mesh)

@@ -71,9 +71,11 @@ class DRAPE_OT_import_rig(bpy.types.Operator, ImportHelper):
 
     def execute(self, context):
         try:
-            arm, _meshes = scene_import.import_rig(self.filepath, context.collection)
+            arm, _meshes, warnings = scene_import.import_rig(self.filepath, context.collection)
         except _EXPECTED as e:
             return _fail(self, e)
+        for warning in warnings:
+            self.report({"WARNING"}, warning)
         context.view_layer.objects.active = arm
         return {"FINISHED"}
 

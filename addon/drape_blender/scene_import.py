@@ -13,21 +13,26 @@ def _name_of(path: str) -> str:
 
 
 def _build_rig(rig, name, collection, source):
-    created = []
+    """(armature, meshes, warnings); on a failure nothing built stays."""
+    created, materials = [], []
     try:
+        materials, warnings = build.build_materials(rig, source)
         arm = build.build_armature(rig, name + " rig", collection, source)
         created.append(arm)
-        meshes = [build.build_mesh(m, rig.joint_names, arm, collection) for m in rig.meshes]
+        meshes = [build.build_mesh(m, rig.joint_names, arm, collection, materials) for m in rig.meshes]
         created += meshes
-        return arm, meshes
+        return arm, meshes, warnings
     except Exception:
         for obj in created:
             bpy.data.objects.remove(obj)
+        for material in materials:
+            bpy.data.materials.remove(material)
         raise
 
 
 def import_rig(path: str, collection):
-    """An armature and its skinned meshes from any glTF rig (.glb or .gltf)."""
+    """An armature, its skinned meshes and their materials from any glTF rig (.glb or .gltf);
+    returns (armature, meshes, warnings)."""
     rig = _core.read_rig(bpy.path.abspath(path))
     return _build_rig(rig, _name_of(path), collection, path)
 
@@ -39,7 +44,7 @@ def import_avatar(path: str, scene, collection):
     if model.rig is None:
         raise DrapeError(f"{path}: the avatar file holds no rig")
     name = _name_of(path)
-    arm, meshes = _build_rig(model.rig, name, collection, path)
+    arm, meshes, _ = _build_rig(model.rig, name, collection, path)
     avatar = bpy.data.objects.new(name, None)
     avatar.empty_display_type = "ARROWS"
     collection.objects.link(avatar)

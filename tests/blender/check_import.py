@@ -1,4 +1,6 @@
 """Install and enable the add-on; import the example avatar and every shared rig."""
+import re
+
 import numpy as np
 
 import bpy
@@ -52,5 +54,23 @@ for path in a["rigs"]:
         # Skinned and deformed by the armature at rest, the mesh sits where the file puts it.
         err = np.abs(evaluated_positions(obj) - axes.points_to_blender(rig_mesh.positions)).max()
         assert err < 1e-4, f"{path}: {obj.name} moves by {err} at rest"
-    result["rigs"][path.rsplit("/", 1)[-1]] = {"bones": len(arm.data.bones), "meshes": len(meshes)}
+        # Every triangle shows its glTF part's material: base colour on the BSDF and in Solid shading.
+        index = np.empty(len(obj.data.polygons), dtype=np.int32)
+        obj.data.polygons.foreach_get("material_index", index)
+        for t in range(0, len(index), max(1, len(index) // 50)):
+            spec = rig.materials[rig_mesh.part_materials[rig_mesh.triangle_parts[t]]]
+            material = obj.data.materials[int(index[t])]
+            bsdf = next(n for n in material.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+            assert material.name.startswith(spec.name), f"{path}: triangle {t} has {material.name}, not {spec.name}"
+            assert np.allclose(material.diffuse_color, spec.base_color, atol=1e-6), (material.name, spec.name)
+            if spec.base_color_texture < 0:
+                assert np.allclose(bsdf.inputs["Base Color"].default_value, spec.base_color, atol=1e-6)
+            else:  # the texture packed from the file's bytes, decoded by Blender
+                source = bsdf.inputs["Base Color"].links[0].from_node
+                image = (source if source.type == "TEX_IMAGE" else source.inputs[6].links[0].from_node).image
+                assert image.packed_file is not None and image.size[0] > 0, f"{path}: {material.name}'s texture"
+    result["rigs"][path.rsplit("/", 1)[-1]] = {
+        "bones": len(arm.data.bones), "meshes": len(meshes),
+        "materials": sorted({re.sub(r"\.\d{3}$", "", m.name) for o in meshes for m in o.data.materials}),
+        "textures": sorted(f"{i.size[0]}x{i.size[1]}" for i in bpy.data.images if i.packed_file is not None)}
 session.report(result)

@@ -2,6 +2,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <cstring>
 #include <random>
 
@@ -85,17 +86,22 @@ TEST(RigFile, RejectsBrokenFilesWithTheirNames) {
   EXPECT_THROW(parse_rig(std::vector<unsigned char>(no_skin.begin(), no_skin.end()), "plain.gltf"), Error);
 }
 
-TEST(RigFile, ExternalBuffersOnlyFromTheFilesOwnFolder) {
-  const auto dir = std::filesystem::temp_directory_path() / "drape-rig-test";
-  std::filesystem::create_directories(dir / "inner");
-  const std::string skin = R"("nodes":[{"name":"j","children":[1]},{"name":"k"},{"name":"m","mesh":0,"skin":0}],
+// A one-triangle rig of two joints as a .gltf in `dir`, its buffer the file `buffer_uri` (which
+// write_tiny_buffer makes); `primitive` and `extra` add to the primitive's and the top level's JSON.
+static void write_tiny_gltf(const std::filesystem::path& path, const std::string& buffer_uri, const std::string& primitive = "",
+                     const std::string& extra = "") {
+  std::ofstream(path) << R"({"asset":{"version":"2.0"},"buffers":[{"uri":")" << buffer_uri << R"(","byteLength":96}],
+    "nodes":[{"name":"j","children":[1]},{"name":"k"},{"name":"m","mesh":0,"skin":0}],
     "skins":[{"joints":[0,1]}],"scenes":[{"nodes":[0,2]}],
-    "meshes":[{"primitives":[{"attributes":{"POSITION":0,"JOINTS_0":1,"WEIGHTS_0":2}}]}],
+    "meshes":[{"primitives":[{"attributes":{"POSITION":0,"JOINTS_0":1,"WEIGHTS_0":2})" << primitive << R"(}]}],
     "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3"},
                  {"bufferView":1,"componentType":5121,"count":3,"type":"VEC4"},
                  {"bufferView":2,"componentType":5126,"count":3,"type":"VEC4"}],
     "bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":12},
-                   {"buffer":0,"byteOffset":48,"byteLength":48}])";
+                   {"buffer":0,"byteOffset":48,"byteLength":48}])" << extra << "}";
+}
+
+static void write_tiny_buffer(const std::filesystem::path& path) {
   std::vector<unsigned char> bin(96, 0);
   const float pos[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
   std::memcpy(bin.data(), pos, sizeof pos);
@@ -103,24 +109,69 @@ TEST(RigFile, ExternalBuffersOnlyFromTheFilesOwnFolder) {
     const float w[4] = {1, 0, 0, 0};
     std::memcpy(bin.data() + 48 + 16 * v, w, sizeof w);
   }
-  std::ofstream(dir / "outside.bin", std::ios::binary).write(reinterpret_cast<const char*>(bin.data()), long(bin.size()));
-  std::ofstream(dir / "inner" / "inside.bin", std::ios::binary).write(reinterpret_cast<const char*>(bin.data()), long(bin.size()));
-  const auto write = [&](const std::string& file, const std::string& uri) {
-    std::ofstream(dir / "inner" / file) << R"({"asset":{"version":"2.0"},"buffers":[{"uri":")" << uri
-                                        << R"(","byteLength":96}],)" << skin << "}";
-  };
-  write("good.gltf", "inside.bin");
-  write("escape.gltf", "../outside.bin");
+  std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(bin.data()), long(bin.size()));
+}
+
+static std::string error_of(const std::function<void()>& call) {
+  try {
+    call();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+TEST(RigFile, ExternalBuffersOnlyFromTheFilesOwnFolder) {
+  const auto dir = std::filesystem::temp_directory_path() / "drape-rig-test";
+  std::filesystem::create_directories(dir / "inner");
+  write_tiny_buffer(dir / "outside.bin");
+  write_tiny_buffer(dir / "inner" / "inside.bin");
+  write_tiny_gltf(dir / "inner" / "good.gltf", "inside.bin");
+  write_tiny_gltf(dir / "inner" / "escape.gltf", "../outside.bin");
   const Rig good = read_rig((dir / "inner" / "good.gltf").string());
   ASSERT_EQ(good.meshes.size(), 1u);
   EXPECT_EQ(good.meshes[0].vertices(), 3u);
   EXPECT_EQ(good.joint_names, (std::vector<std::string>{"j", "k"}));
-  try {
-    read_rig((dir / "inner" / "escape.gltf").string());
-    FAIL();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("outside the glTF's folder"), std::string::npos) << e.what();
+  EXPECT_NE(error_of([&] { read_rig((dir / "inner" / "escape.gltf").string()); }).find("outside the glTF's folder"),
+            std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(RigFile, MaterialsComeWithTheirColoursAndTextures) {
+  const Rig witch = read_rig(kRigs + "quaternius_witch.glb");
+  ASSERT_EQ(witch.materials.size(), 6u);
+  EXPECT_EQ(witch.materials[0].name, "Purple");
+  EXPECT_LT(witch.materials[0].base_color[1], witch.materials[0].base_color[2]);  // purple: more blue than green
+  for (const RigMesh& m : witch.meshes) {
+    ASSERT_FALSE(m.part_materials.empty());
+    for (int part : m.triangle_parts) EXPECT_GE(m.part_materials[std::size_t(part)], 0);
   }
+  const Rig cesium = read_rig(kRigs + "cesium_man.glb");
+  ASSERT_EQ(cesium.textures.size(), 1u);
+  EXPECT_EQ(cesium.materials[0].base_color_texture, 0);
+  const std::vector<unsigned char>& png = cesium.textures[0].encoded;
+  ASSERT_GT(png.size(), 8u);
+  EXPECT_EQ(std::string(png.begin() + 1, png.begin() + 4), "PNG");  // kept as the file holds it
+
+  // Material references from outside are checked, each failure naming what is wrong.
+  const auto dir = std::filesystem::temp_directory_path() / "drape-material-test";
+  std::filesystem::create_directories(dir);
+  write_tiny_buffer(dir / "b.bin");
+  const auto error = [&](const std::string& primitive, const std::string& extra) {
+    write_tiny_gltf(dir / "m.gltf", "b.bin", primitive, extra);
+    return error_of([&] { read_rig((dir / "m.gltf").string()); });
+  };
+  EXPECT_NE(error(R"(,"material":3)", R"(,"materials":[{"name":"a"}])").find("names material 3 of 1"), std::string::npos);
+  EXPECT_NE(error(R"(,"material":0)", R"(,"materials":[{"name":"a","pbrMetallicRoughness":{"baseColorTexture":{"index":2}}}])")
+                .find("material 'a' names texture 2 of 0"),
+            std::string::npos);
+  EXPECT_NE(error(R"(,"material":0)", R"(,"materials":[{"name":"a","pbrMetallicRoughness":{"baseColorFactor":[2,0,0,1]}}])")
+                .find("base colour factor is not in [0, 1]"),
+            std::string::npos);
+  write_tiny_gltf(dir / "m.gltf", "b.bin", R"(,"material":0)", R"(,"materials":[{"name":"red","pbrMetallicRoughness":{"baseColorFactor":[1,0,0,1]}}])");
+  const Rig red = read_rig((dir / "m.gltf").string());
+  EXPECT_EQ(red.meshes[0].part_materials, std::vector<int>{0});
+  EXPECT_EQ(red.materials[0].base_color[0], 1.0f);
   std::filesystem::remove_all(dir);
 }
 

@@ -62,6 +62,9 @@ def test_installs_and_imports_the_avatar_and_every_rig(host, addon_zip, example_
     assert result["version"].startswith("3.4" if host == "blender-3.4" else ("4.", "5."))
     assert result["avatar"]["bones"] == 21
     assert set(result["rigs"]) == {r.name for r in RIGS}
+    # The glTF materials come along (the witch's rendered white before), CesiumMan's texture too.
+    assert {"Purple", "Skin", "Gold"} <= set(result["rigs"]["quaternius_witch.glb"]["materials"])
+    assert result["rigs"]["cesium_man.glb"]["textures"] == ["1024x1024"]
 
 
 @pytest.mark.parametrize("host", HOSTS)

@@ -138,8 +138,12 @@ bool read_external(std::vector<unsigned char>* out, std::string* err, const std:
   }
 }
 bool refuse_write(std::string*, const std::string&, const std::vector<unsigned char>&, void*) { return false; }
-// Images stay encoded; whatever later needs them decodes them through OpenImageIO.
-bool keep_image(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int, void*) {
+// Images stay encoded (a rig's textures go to Blender as the file holds them); whatever needs
+// pixels decodes them itself.
+bool keep_image(tinygltf::Image* image, const int, std::string*, std::string*, int, int, const unsigned char* bytes,
+                int size, void*) {
+  if (bytes && size > 0) image->image.assign(bytes, bytes + size);
+  image->as_is = true;
   return true;
 }
 

@@ -107,6 +107,48 @@ void unique_names(std::vector<std::string>& names) {
 
 bool has_rig(const tinygltf::Model& model) { return !model.skins.empty(); }
 
+// The model's materials and the textures their base colours use, checked.
+static void read_materials(const tinygltf::Model& model, const std::string& source, Rig& rig) {
+  std::map<int, int> texture_of;  // glTF texture -> index in rig.textures
+  for (std::size_t i = 0; i < model.materials.size(); ++i) {
+    const tinygltf::Material& m = model.materials[i];
+    const tinygltf::PbrMetallicRoughness& pbr = m.pbrMetallicRoughness;
+    RigMaterial out;
+    out.name = m.name.empty() ? "material " + std::to_string(i) : m.name;
+    const std::string what = "material '" + out.name + "'";
+    if (pbr.baseColorFactor.size() != 4) fail(source, what + ": its base colour factor needs 4 values");
+    for (int c = 0; c < 4; ++c) out.base_color[std::size_t(c)] = float(pbr.baseColorFactor[std::size_t(c)]);
+    out.metallic = float(pbr.metallicFactor);
+    out.roughness = float(pbr.roughnessFactor);
+    out.alpha_mode = m.alphaMode;
+    out.alpha_cutoff = float(m.alphaCutoff);
+    out.double_sided = m.doubleSided;
+    if (const int t = pbr.baseColorTexture.index; t >= 0) {
+      if (std::size_t(t) >= model.textures.size())
+        fail(source, what + " names texture " + std::to_string(t) + " of " + std::to_string(model.textures.size()));
+      const int src = model.textures[std::size_t(t)].source;
+      if (src < 0 || std::size_t(src) >= model.images.size())
+        fail(source, what + ": its texture names image " + std::to_string(src) + " of " + std::to_string(model.images.size()));
+      if (pbr.baseColorTexture.texCoord != 0) fail(source, what + ": its base colour texture uses a second UV set");
+      if (const auto it = texture_of.find(t); it != texture_of.end()) {
+        out.base_color_texture = it->second;
+      } else {
+        const tinygltf::Image& image = model.images[std::size_t(src)];
+        RigTexture tex;
+        tex.name = image.name.empty() ? "texture " + std::to_string(t) : image.name;
+        tex.mime_type = image.mimeType;
+        tex.encoded = image.image;
+        if (tex.encoded.empty()) tex.uri = image.uri;  // an image beside the file
+        if (tex.encoded.empty() && (tex.uri.empty() || tex.uri.rfind("data:", 0) == 0))
+          fail(source, what + ": its texture's image holds no data");
+        out.base_color_texture = texture_of[t] = int(rig.textures.size());
+        rig.textures.push_back(std::move(tex));
+      }
+    }
+    rig.materials.push_back(std::move(out));
+  }
+}
+
 Rig read_rig(const tinygltf::Model& model, const std::string& source) {
   if (model.skins.empty()) fail(source, "has no skin: not a rigged character");
   const Hierarchy h = hierarchy(model, source);
@@ -181,6 +223,8 @@ Rig read_rig(const tinygltf::Model& model, const std::string& source) {
   }
   unique_names(rig.joint_names);
 
+  read_materials(model, source, rig);
+
   // One budget for the whole rig: many nodes can share one mesh, many primitives one accessor.
   constexpr std::size_t kMaxVertices = std::size_t(1) << 26, kMaxIndices = std::size_t(1) << 28;
   std::size_t total_vertices = 0, total_indices = 0;
@@ -219,6 +263,10 @@ Rig read_rig(const tinygltf::Model& model, const std::string& source) {
     std::map<std::vector<int>, std::uint32_t> shared;  // attribute accessors -> first vertex
     for (std::size_t pi = 0; pi < mesh.primitives.size(); ++pi) {
       const tinygltf::Primitive& prim = mesh.primitives[pi];
+      if (prim.material < -1 || prim.material >= int(model.materials.size()))
+        fail(source, what + " primitive " + std::to_string(pi) + " names material " + std::to_string(prim.material) +
+                         " of " + std::to_string(model.materials.size()));
+      out.part_materials.push_back(prim.material);
       if (prim.mode != -1 && prim.mode != TINYGLTF_MODE_TRIANGLES) continue;  // points and lines are not surfaces
       const auto attr = [&](const char* key) {
         const auto it = prim.attributes.find(key);

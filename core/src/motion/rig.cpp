@@ -27,6 +27,10 @@ void RigMesh::validate(int joint_count) const {
       throw Error(what + ": vertex " + std::to_string(i / 4) + " has an invalid joint index or weight");
   for (std::uint32_t t : triangles)
     if (t >= n) throw Error(what + ": a triangle refers to vertex " + std::to_string(t) + " of " + std::to_string(n));
+  if (!part_materials.empty())
+    for (int part : triangle_parts)
+      if (part < 0 || std::size_t(part) >= part_materials.size())
+        throw Error(what + ": a triangle's part " + std::to_string(part) + " has no material entry");
 }
 
 void Rig::validate() const {
@@ -44,7 +48,23 @@ void Rig::validate() const {
         !rest_positions[j].allFinite())
       throw Error("rig joint '" + joint_names[j] + "' has a non-finite or non-unit rest transform");
   }
-  for (const RigMesh& m : meshes) m.validate(int(J));
+  for (const RigMesh& m : meshes) {
+    m.validate(int(J));
+    for (int k : m.part_materials)
+      if (k < -1 || k >= int(materials.size()))
+        throw Error("mesh '" + m.name + "' names material " + std::to_string(k) + " of " + std::to_string(materials.size()));
+  }
+  for (const RigMaterial& mat : materials) {
+    const std::string what = "material '" + mat.name + "'";
+    if (mat.base_color_texture < -1 || mat.base_color_texture >= int(textures.size()))
+      throw Error(what + " names texture " + std::to_string(mat.base_color_texture) + " of " + std::to_string(textures.size()));
+    for (float v : mat.base_color)
+      if (!(v >= 0 && v <= 1)) throw Error(what + ": its base colour factor is not in [0, 1]");
+    if (!(mat.metallic >= 0 && mat.metallic <= 1 && mat.roughness >= 0 && mat.roughness <= 1 && mat.alpha_cutoff >= 0))
+      throw Error(what + ": metallic and roughness must be in [0, 1] and the alpha cutoff at least 0");
+    if (mat.alpha_mode != "OPAQUE" && mat.alpha_mode != "MASK" && mat.alpha_mode != "BLEND")
+      throw Error(what + ": alpha mode '" + mat.alpha_mode + "' is none of OPAQUE, MASK, BLEND");
+  }
 }
 
 Skeleton Rig::skeleton() const {

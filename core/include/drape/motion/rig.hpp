@@ -2,6 +2,7 @@
 // A rig: joints with a rest pose in rig space (glTF axes: Y up, metres), and meshes skinned to
 // them. Also the conversions between a rig's posed joints and the world-aligned Motion that
 // pose features read, and the bone-local poses an armature (Blender's) is keyed with.
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -19,9 +20,28 @@ struct RigMesh {
   std::vector<float> weights;            // vertices x 4, rows sum to 1
   std::vector<std::uint32_t> triangles;  // triangles x 3
   std::vector<int> triangle_parts;       // per triangle, the glTF primitive it came from
+  std::vector<int> part_materials;       // per part, its index in Rig::materials or -1 (empty: none)
 
   std::size_t vertices() const { return positions.size() / 3; }
   void validate(int joint_count) const;  // throws drape::Error naming the mesh
+};
+
+// A glTF texture's image as the file holds it: encoded bytes (PNG, JPEG; decoded by whoever
+// shows it), or a URI relative to the glTF file for an image kept beside it.
+struct RigTexture {
+  std::string name, mime_type, uri;
+  std::vector<unsigned char> encoded;
+};
+
+// The parts of a glTF metallic-roughness material a viewer needs to show a character's colours.
+struct RigMaterial {
+  std::string name;
+  std::array<float, 4> base_color{1, 1, 1, 1};  // linear RGBA factor
+  int base_color_texture = -1;                  // index into Rig::textures, multiplied by the factor
+  float metallic = 1, roughness = 1;
+  std::string alpha_mode = "OPAQUE";  // OPAQUE, MASK or BLEND
+  float alpha_cutoff = 0.5f;
+  bool double_sided = false;
 };
 
 struct Rig {
@@ -30,6 +50,8 @@ struct Rig {
   std::vector<Quat> rest_rotations;      // rig-space rotation of each joint at rest
   std::vector<Vec3> rest_positions;      // rig-space position of each joint at rest
   std::vector<RigMesh> meshes;
+  std::vector<RigMaterial> materials;
+  std::vector<RigTexture> textures;
 
   int joint_count() const { return static_cast<int>(joint_names.size()); }
   void validate() const;
