@@ -90,7 +90,7 @@ $(TRAINED): $(EXAMPLE) python/drape/example_model.py python/drape/latents.py pyt
 # the bpy module.
 SHARED_DATA := $(CURDIR)/../shared/data
 screenshots: build
-	xvfb-run -a -s "-screen 0 1600x900x24" blender --factory-startup --python docs/make_screenshots.py -- \
+	xvfb-run -a -s "-screen 0 1600x900x24" blender --factory-startup --enable-event-simulate --python docs/make_screenshots.py -- \
 	  '{"zip": "$(CURDIR)/$(ADDON_ZIP)", "example": "$(CURDIR)/$(EXAMPLE)", "clip": "$(SHARED_DATA)/mocap/cmu_16_27_walk_turn.bvh", "out": "$(CURDIR)/docs/images"}'
 	$(VPY) docs/make_motion_sheet.py -- \
 	  '{"zip": "$(CURDIR)/$(ADDON_ZIP)", "example": "$(CURDIR)/$(EXAMPLE)", "mocap": "$(SHARED_DATA)/mocap", "rigs": "$(SHARED_DATA)/rigs", "out": "$(CURDIR)/docs/images"}'

@@ -1,7 +1,9 @@
 """Screenshots for the docs, taken in Debian's Blender under xvfb-run (`make screenshots`): the
-avatar's panel beside the walking character, and the Graph Editor with the baked curves.
+avatar's panel beside the walking character (in the Properties editor and in the 3D view's
+sidebar at its default width), and the Graph Editor with the baked curves.
 
-    xvfb-run -a -s "-screen 0 1600x900x24" blender --factory-startup --python docs/make_screenshots.py \
+    xvfb-run -a -s "-screen 0 1600x900x24" blender --factory-startup --enable-event-simulate \
+        --python docs/make_screenshots.py \
         -- '{"zip": ..., "example": ..., "clip": ..., "out": "docs/images"}'
 """
 import math
@@ -60,9 +62,31 @@ def shoot(name):
         bpy.ops.screen.screenshot(filepath=os.path.join(a["out"], name))
 
 
+def open_drape_tab():
+    """The sidebar open on its Drape tab (3.4 has no Python access to the tab: Ctrl+wheel over
+    the tabs moves to the last one, Drape)."""
+    space.show_region_ui = True
+    ui = next(r for r in view.regions if r.type == "UI")
+    if hasattr(ui, "active_panel_category"):
+        ui.active_panel_category = "Drape"
+        return
+    x, y = ui.x + ui.width - 8, ui.y + ui.height // 2
+    window.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+    for _ in range(4):
+        window.event_simulate(type="WHEELDOWNMOUSE", value="PRESS", ctrl=True, x=x, y=y)
+
+
+def shoot_area(name):
+    with bpy.context.temp_override(window=window, area=view):
+        bpy.ops.screen.screenshot_area(filepath=os.path.join(a["out"], name))
+
+
 steps = iter([
     frame_character,
     lambda: shoot("addon-panel.png"),
+    open_drape_tab,
+    lambda: shoot_area("addon-sidebar.png"),
+    lambda: setattr(space, "show_region_ui", False),
     lambda: setattr(view, "type", "GRAPH_EDITOR"),
     lambda: _graph_view_all(),
     lambda: shoot("addon-graph-editor.png"),

@@ -1,41 +1,57 @@
 """The avatar's panel, in two places: the Drape tab of the 3D view's sidebar and the Object tab
 of the Properties editor. It shows the avatar's file, the bake settings and the Bake button,
 and the scene's avatar rendering."""
+import textwrap
+
 import bpy
 
 from . import avatar_file, avatar_layer, scene_import
 from .core import DrapeError
 
 
+WRAP = 30  # characters of a wrapped line that fit the sidebar at its default width
+
+
+def _labelled(layout, data, prop: str, label: str):
+    """A field under its own label, so that neither is cut short in a narrow sidebar."""
+    col = layout.column(align=True)
+    col.label(text=label)
+    col.prop(data, prop, text="")
+    return col
+
+
 def draw_avatar(layout, avatar):
     s = avatar.drape
     layout.label(text=avatar.name, icon="OUTLINER_OB_EMPTY")
     if not s.trained:
-        layout.label(text="UNTRAINED: motion not learned", icon="ERROR")
+        layout.label(text="UNTRAINED model", icon="ERROR")
     if s.file is None:
         layout.label(text="No avatar file", icon="ERROR")
     else:
-        row = layout.row(align=True)
+        col = layout.column(align=True)
+        col.label(text=f"File, {avatar_file.describe(s.file)}")
+        row = col.row(align=True)
         row.prop(s.file, "filepath", text="")
         packed = s.file.packed_file is not None
         row.operator("drape.pack_avatar_file", text="", icon="PACKAGE" if packed else "UGLYPACKAGE").avatar = avatar.name
-        layout.label(text=f"File {avatar_file.describe(s.file)}")
-    layout.prop(s, "armature")
-    row = layout.row(align=True)
+    _labelled(layout, s, "armature", "Armature")
+    col = layout.column(align=True)
     if s.follows is not None:
-        row.label(text=f"Follows {s.follows.name}", icon="CON_CHILDOF")
-        row.operator("drape.stop_following", text="", icon="X").avatar = avatar.name
+        col.label(text=f"Follows {s.follows.name}", icon="CON_CHILDOF")
+        col.operator("drape.stop_following", icon="X").avatar = avatar.name
     else:
+        col.label(text="Follow a character")
+        row = col.row(align=True)
         row.prop(s, "follow_source", text="")
-        row.operator("drape.follow_armature", text="Follow", icon="CON_CHILDOF").avatar = avatar.name
+        row.operator("drape.follow_armature", text="Follow").avatar = avatar.name
 
     box = layout.box()
     box.label(text="Bake")
     row = box.row(align=True)
     row.prop(s, "frame_start")
     row.prop(s, "frame_end")
-    box.prop(s, "joint_map")
-    box.prop(s, "init")
+    _labelled(box, s, "joint_map", "Joint map (optional)")
+    _labelled(box, s, "init", "Initial state")
     if s.init == "BANK":
         box.prop(s, "bank_row")
     elif s.init == "SEED":
@@ -43,13 +59,13 @@ def draw_avatar(layout, avatar):
     col = box.column(align=True)
     col.prop(s, "stiffness")
     col.prop(s, "damping")
-    col.prop(s, "pose_response")
+    col.prop(s, "pose_response", text="Pose")
     if s.has_bake():
-        box.label(text=f"Keyed: every frame {s.baked_start:g}-{s.baked_end:g}", icon="KEYINGSET")
+        box.label(text=f"Keys every frame {s.baked_start:g}-{s.baked_end:g}", icon="KEYINGSET")
         if abs(s.baked_step - 1.0) > 1e-6:  # the scene's rate is not the model's: say how the keys were made
-            box.label(text=f"Model steps every {s.baked_step:.3g} frames, interpolated")
+            box.label(text=f"(model step {s.baked_step:.3g} frames)")
     box.operator("drape.bake", icon="REC").avatar = avatar.name
-    layout.operator("drape.import_motion", icon="ARMATURE_DATA")
+    layout.operator("drape.import_motion", text="Import Motion", icon="ARMATURE_DATA")
 
 
 def draw_rendering(layout, scene):
@@ -59,12 +75,14 @@ def draw_rendering(layout, scene):
     if settings.layer_image is None:
         box.operator("drape.setup_render", icon="RENDER_STILL")
         return
-    box.label(text=f"Layer: {settings.layer_image.name}", icon="IMAGE_DATA")
+    box.label(text=settings.layer_image.name, icon="IMAGE_DATA")
     box.prop(settings, "samples")
     box.prop(settings, "use_occluders")
     box.operator("drape.setup_render", text="Set Up Again", icon="FILE_REFRESH")
     for failure in avatar_layer.failures[-3:]:
-        box.label(text=failure, icon="ERROR")
+        col = box.column(align=True)
+        for k, line in enumerate(textwrap.wrap(failure, WRAP)):  # a sidebar label does not wrap by itself
+            col.label(text=line, icon="ERROR" if k == 0 else "BLANK1")
 
 
 class DRAPE_PT_sidebar(bpy.types.Panel):

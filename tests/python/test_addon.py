@@ -138,6 +138,14 @@ def test_any_armature_drives_an_avatar_live_and_its_bake(host, addon_zip, exampl
     assert "scaled" in errors["scaled"], errors
 
 
+@pytest.mark.parametrize("host", HOSTS)
+def test_every_panel_text_fits_the_default_sidebar(host, addon_zip, example_path, tmp_path):
+    witch = next(r for r in RIGS if "witch" in r.name)
+    result = run_in_blender(host, "check_panel.py", {"zip": addon_zip, "example": str(example_path), "rig": str(witch),
+                                                    "clip": str(MOCAP[0])}, tmp_path)
+    assert result == {"unbaked": [], "baked_following_rendering": []}, result
+
+
 def test_the_interactive_bake_cancels_with_esc_and_is_one_undo_step(addon_zip, example_path, tmp_path):
     """In Blender's real UI: Debian's Blender on a virtual X server, with simulated key presses."""
     result = run_in_blender_ui("check_modal.py", {"zip": addon_zip, "example": str(example_path),
