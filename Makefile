@@ -94,6 +94,8 @@ screenshots: build
 	  '{"zip": "$(CURDIR)/$(ADDON_ZIP)", "example": "$(CURDIR)/$(EXAMPLE)", "clip": "$(SHARED_DATA)/mocap/cmu_16_27_walk_turn.bvh", "out": "$(CURDIR)/docs/images"}'
 	$(VPY) docs/make_motion_sheet.py -- \
 	  '{"zip": "$(CURDIR)/$(ADDON_ZIP)", "example": "$(CURDIR)/$(EXAMPLE)", "mocap": "$(SHARED_DATA)/mocap", "rigs": "$(SHARED_DATA)/rigs", "out": "$(CURDIR)/docs/images"}'
+	$(VPY) docs/make_follow_sheet.py -- \
+	  '{"zip": "$(CURDIR)/$(ADDON_ZIP)", "avatar": "$(CURDIR)/$(AVATAR)", "rig": "$(SHARED_DATA)/rigs/quaternius_witch.glb", "clip": "$(SHARED_DATA)/mocap/cmu_16_27_walk_turn.bvh", "out": "$(CURDIR)/docs/images"}'
 	$(VPY) -c "import drape; from drape import procedural; drape.write_bvh('$(BUILD)/walk.bvh', procedural.walk_turn_stop())"
 	PYTHONPATH=tests/blender xvfb-run -a -s "-screen 0 1280x800x24" blender --factory-startup --python-exit-code 1 \
 	  --python tests/blender/check_viewport.py -- \
