@@ -82,7 +82,7 @@ if a.get("render", True):
     bpy.ops.render.render(animation=True)
 blend = None
 if a.get("save", True):
-    blend = os.path.join(a["out"], "drape-demo.blend")
+    blend = os.path.abspath(os.path.join(a["out"], "drape-demo.blend"))  # 3.4 saves only to absolute paths
     bpy.context.preferences.filepaths.save_version = 0  # no .blend1 beside it
     bpy.ops.wm.save_as_mainfile(filepath=blend)
     bpy.ops.file.make_paths_relative()  # the avatar file and the frames' folder, relative to the .blend
