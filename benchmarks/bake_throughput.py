@@ -61,9 +61,10 @@ def blend_sizes(frames: int) -> dict:
     """The saved .blend, uncompressed and compressed (Blender's zstd), in MB and MB per 1,000 frames."""
     out = {}
     for compress in (False, True):
-        path = os.path.join(tempfile.mkdtemp(), "baked.blend")
-        bpy.ops.wm.save_as_mainfile(filepath=path, compress=compress, copy=True)
-        mb = os.path.getsize(path) / 1e6
+        with tempfile.TemporaryDirectory() as folder:
+            path = os.path.join(folder, "baked.blend")
+            bpy.ops.wm.save_as_mainfile(filepath=path, compress=compress, copy=True)
+            mb = os.path.getsize(path) / 1e6
         out["compressed" if compress else "uncompressed"] = {"MB": round(mb, 2),
                                                             "MB_per_1k_frames": round(mb * 1000 / frames, 3)}
     return out
@@ -103,8 +104,8 @@ def main():
     p.add_argument("--zip", default=os.path.join(ROOT, "build", "drape-blender.zip"))
     p.add_argument("--example", default=os.path.join(ROOT, "examples", "drape-example.glb"))
     args = p.parse_args(argv)
-    if args.frames < 2 or not 0 <= args.insert_frames <= args.frames:
-        p.error("--frames must be at least 2 and --insert-frames between 0 and --frames")
+    if args.frames < 2 or args.insert_frames == 1 or not 0 <= args.insert_frames <= args.frames:
+        p.error("--frames must be at least 2 and --insert-frames 0 (all) or between 2 and --frames")
     sample = args.insert_frames or args.frames
     bpy.ops.wm.read_factory_settings(use_empty=True)
     addon = session.enable_addon(args.zip)

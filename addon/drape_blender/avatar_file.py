@@ -13,7 +13,7 @@ import bpy
 
 from .core import DrapeError, avatar as drape_avatar
 
-_models = {}  # where the file is -> (its modification time or packed size, AvatarModel)
+_models = {}  # where the file is -> (its modification time, or its packed block and size; AvatarModel)
 
 
 def image_for(path: str):
@@ -53,8 +53,8 @@ def model_of(avatar_obj):
     image = avatar_obj.drape.file
     if image is None:
         raise DrapeError(f"avatar '{avatar_obj.name}' has no avatar file set")
-    if image.packed_file is not None:
-        key, stamp = ("packed", image.name_full), image.packed_file.size
+    if image.packed_file is not None:  # a new packed file (a repack) is a new block in memory
+        key, stamp = ("packed", image.name_full), (image.packed_file.as_pointer(), image.packed_file.size)
         cached = _models.get(key)
         if cached is None or cached[0] != stamp:
             cached = _models[key] = (stamp, drape_avatar.load(_packed_copy(image)))

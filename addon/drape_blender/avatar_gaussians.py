@@ -5,7 +5,7 @@ refused, not guessed."""
 import bpy
 import numpy as np
 
-from . import animation, armature, avatar_file
+from . import animation, armature, avatar_file, follow
 from .core import DrapeError, motion as drape_motion
 from .properties import LATENT_PROPERTY
 
@@ -45,6 +45,7 @@ def evaluated_motion(avatar_obj, depsgraph, model):
     s = avatar_obj.drape
     if s.armature is None:
         raise DrapeError(f"avatar '{avatar_obj.name}' has no armature")
+    follow.check(avatar_obj)
     scale = np.array(s.armature.matrix_world.to_scale())
     if np.abs(scale - 1).max() > 1e-4:
         raise DrapeError(f"avatar '{avatar_obj.name}' is scaled ({', '.join(f'{v:g}' for v in scale)}): Gaussian "

@@ -16,7 +16,7 @@ and replaces the previous bake."""
 import bpy
 import numpy as np
 
-from . import animation, armature, avatar_file
+from . import animation, armature, avatar_file, follow
 from .core import DrapeError
 from .properties import LATENT_PROPERTY
 
@@ -35,6 +35,7 @@ class BakeJob:
             raise DrapeError(f"'{avatar_obj.name}' is not a Drape avatar")
         if settings.armature is None:
             raise DrapeError(f"avatar '{avatar_obj.name}' has no armature")
+        follow.check(avatar_obj)
         start, end = settings.frame_start, settings.frame_end
         if end <= start:
             raise DrapeError(f"empty frame range {start}..{end}: the end must come after the start")

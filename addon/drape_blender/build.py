@@ -79,13 +79,18 @@ def build_materials(rig, source: str) -> tuple[list, list]:
             image = bpy.data.images.new(texture.name, 8, 8)
             image.pack(data=texture.encoded, data_len=len(texture.encoded))
             image.source = "FILE"
-        else:
-            path = os.path.join(os.path.dirname(os.path.abspath(source)), urllib.parse.unquote(texture.uri))
-            try:
-                image = bpy.data.images.load(path, check_existing=True)
-            except RuntimeError:
-                image = None
-                warnings.append(f"texture '{texture.uri}' is not beside {source}: its materials show their base colour")
+        else:  # beside the file, and only there, as the core reads a glTF's external buffers
+            folder = os.path.dirname(os.path.abspath(source))
+            path = os.path.normpath(os.path.join(folder, urllib.parse.unquote(texture.uri)))
+            image = None
+            if os.path.commonpath([folder, path]) != folder:
+                warnings.append(f"texture '{texture.uri}' lies outside the glTF's folder: left out")
+            else:
+                try:
+                    image = bpy.data.images.load(path, check_existing=True)
+                except RuntimeError:
+                    warnings.append(f"texture '{texture.uri}' is not beside {source}: its materials show their "
+                                    "base colour")
         images.append(image)
     return [_material(m, images[m.base_color_texture] if m.base_color_texture >= 0 else None)
             for m in rig.materials], warnings
@@ -137,11 +142,11 @@ def build_mesh(rig_mesh, joint_names, armature_obj, collection, materials=()):
     mesh.polygons.foreach_set("use_smooth", np.ones(len(triangles), dtype=bool))
     part_materials = np.asarray(rig_mesh.part_materials)
     if len(part_materials) and len(materials):
-        used = sorted({int(k) for k in part_materials if k >= 0})
+        used = sorted({int(k) for k in part_materials})  # -1: a part without a material, an empty slot
         slot = {k: i for i, k in enumerate(used)}
         for k in used:
-            mesh.materials.append(materials[k])
-        per_part = np.array([slot.get(int(k), 0) for k in part_materials], dtype=np.int32)
+            mesh.materials.append(materials[k] if k >= 0 else None)
+        per_part = np.array([slot[int(k)] for k in part_materials], dtype=np.int32)
         mesh.polygons.foreach_set("material_index", per_part[np.asarray(rig_mesh.triangle_parts)])
     mesh.validate()
     mesh.update()

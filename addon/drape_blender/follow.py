@@ -24,7 +24,7 @@ from .axes import TO_BLENDER
 from .core import DrapeError, _core, motion as drape_motion
 
 CONSTRAINT = "Drape follow"
-_REACH = 1000.0  # metres the Transformation constraint's linear map spans (it extrapolates past it)
+_REACH = 10.0  # metres the Transformation constraint's linear map spans: it extrapolates past it, and floats lose precision on a wider one
 
 
 def follow(avatar_obj, source_obj, source_groups=None) -> int:
@@ -46,7 +46,8 @@ def follow(avatar_obj, source_obj, source_groups=None) -> int:
                              "(Object › Apply › Scale)")
     model = avatar_file.model_of(avatar_obj)
     target_rig, source_rig = armature.rig_from_armature(own), armature.rig_from_armature(source_obj)
-    target_groups = model.require_dynamics().joint_groups_for(target_rig.joint_names)
+    target_groups = model.require_dynamics().joint_groups_for(
+        target_rig.joint_names, bpy.path.abspath(s.joint_map) if s.joint_map else None)  # as the bake groups them
     groups = drape_motion.joint_groups(source_rig.joint_names, source_groups)
     match = _core.match_joints(source_rig, groups, target_rig, target_groups)
     plan = _core.retarget_plan(source_rig, groups, target_rig, target_groups, match)
@@ -56,8 +57,20 @@ def follow(avatar_obj, source_obj, source_groups=None) -> int:
                          "with the source; it cannot follow live")
 
     release(avatar_obj)
+    try:
+        _build(avatar_obj, source_obj, own, plan, target_rig, source_rig, mover, pelvis)
+    except Exception:
+        release(avatar_obj)  # no half-built constraints, the avatar's own action back
+        raise
+    s.follows = source_obj
+    return int((plan["match"] >= 0).sum())
+
+
+def _build(avatar_obj, source_obj, own, plan, target_rig, source_rig, mover, pelvis):
     _park_own_animation(avatar_obj)
-    own_rotation = np.array(own.matrix_world.to_3x3().normalized())
+    world = own.matrix_world.to_quaternion()
+    avatar_obj.drape.follow_rotation = tuple(world)
+    own_rotation = np.array(world.to_matrix())
     for j, name in enumerate(target_rig.joint_names):
         m = int(plan["match"][j])
         if m < 0:
@@ -92,8 +105,20 @@ def follow(avatar_obj, source_obj, source_groups=None) -> int:
         setattr(c, f"from_max_{axis}", _REACH)
         setattr(c, f"to_min_{axis}", -k * _REACH + offset[i])
         setattr(c, f"to_max_{axis}", k * _REACH + offset[i])
-    s.follows = source_obj
-    return int((plan["match"] >= 0).sum())
+
+
+def check(avatar_obj) -> None:
+    """Refuses an avatar whose follow constraints no longer hold: the armature it followed is
+    gone, or the avatar was turned since Follow (its constraints carry that rotation)."""
+    if not is_following(avatar_obj):
+        return
+    s = avatar_obj.drape
+    if s.follows is None:
+        raise DrapeError(f"the armature avatar '{avatar_obj.name}' followed is gone: Stop Following, or Follow another")
+    turned = s.armature.matrix_world.to_quaternion().rotation_difference(Quaternion(s.follow_rotation)).angle
+    if turned > 1e-4:
+        raise DrapeError(f"avatar '{avatar_obj.name}' was turned after Follow: press Follow again (it follows in "
+                         "world space, wherever its own object stands)")
 
 
 def release(avatar_obj) -> None:
@@ -126,6 +151,13 @@ def _park_own_animation(avatar_obj) -> None:
         pose_bone.rotation_quaternion = (1.0, 0.0, 0.0, 0.0)
         pose_bone.location = (0.0, 0.0, 0.0)
         pose_bone.scale = (1.0, 1.0, 1.0)
+
+
+def is_following(avatar_obj) -> bool:
+    """Whether the avatar's armature carries follow constraints (their source may since have
+    been deleted)."""
+    own = avatar_obj.drape.armature
+    return own is not None and any(c.name.startswith(CONSTRAINT) for pb in own.pose.bones for c in pb.constraints)
 
 
 def avatars_following(obj) -> list:

@@ -30,9 +30,9 @@ _GROUP_ITEMS = [("AUTO", "Auto", "Recognise the skeleton by its joint names")] +
 _AVATAR_NAME = StringProperty(name="Avatar", default="", description="Name of the avatar object (default: the active one)")
 
 
-def _named_avatar(op, context):
-    """The avatar op.avatar names, or the active object's avatar."""
-    return scene_import.avatar_of(bpy.data.objects.get(op.avatar) if op.avatar else context.active_object)
+def _named_avatar(op, context, find=scene_import.avatar_of):
+    """The avatar op.avatar names, or the active object's avatar (`find` says whose)."""
+    return find(bpy.data.objects.get(op.avatar) if op.avatar else context.active_object)
 
 
 def _groups(mapping_path: str, preset: str):
@@ -102,6 +102,10 @@ class DRAPE_OT_import_motion(bpy.types.Operator, ImportHelper):
         target = scene_import.armature_of(context.active_object)
         if target is None:
             return _fail(self, "select an avatar or an armature to put the motion on")
+        avatar = scene_import.avatar_of(target)
+        if avatar is not None and follow.is_following(avatar):
+            return _fail(self, f"'{avatar.name}' follows an armature: put the motion on that armature, "
+                               "or Stop Following first")
         groups = _groups(self.mapping, self.target_groups)
         try:
             action, frames = motion_import.import_motion(
@@ -123,20 +127,15 @@ class DRAPE_OT_bake(bpy.types.Operator):
     bl_idname = "drape.bake"
     bl_label = "Bake Latent Dynamics"
     bl_options = {"REGISTER", "UNDO"}
-    avatar: StringProperty(name="Avatar", default="",
-                           description="Name of the avatar object (default: the active object's avatar)")
+    avatar: _AVATAR_NAME
 
     _job = None
     _timer = None
 
     def _avatar(self, context):
-        if self.avatar:
-            obj = bpy.data.objects.get(self.avatar)
-            if obj is None:
-                raise DrapeError(f"no object named '{self.avatar}'")
-        else:
-            obj = context.active_object
-        found = scene_import.avatar_for(obj)
+        if self.avatar and bpy.data.objects.get(self.avatar) is None:
+            raise DrapeError(f"no object named '{self.avatar}'")
+        found = _named_avatar(self, context, scene_import.avatar_for)
         if found is None:
             raise DrapeError("select a Drape avatar, or the armature an avatar follows, or give the avatar's name")
         return found

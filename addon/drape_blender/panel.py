@@ -5,11 +5,18 @@ import textwrap
 
 import bpy
 
-from . import avatar_file, avatar_layer, scene_import
+from . import avatar_file, avatar_layer, follow, scene_import
 from .core import DrapeError
 
 
 WRAP = 30  # characters of a wrapped line that fit the sidebar at its default width
+
+
+def wrapped_label(layout, text: str, icon: str):
+    """A long message as lines that fit (a sidebar label does not wrap by itself)."""
+    col = layout.column(align=True)
+    for k, line in enumerate(textwrap.wrap(text, WRAP)):
+        col.label(text=line, icon=icon if k == 0 else "BLANK1")
 
 
 def _labelled(layout, data, prop: str, label: str):
@@ -36,8 +43,8 @@ def draw_avatar(layout, avatar):
         row.operator("drape.pack_avatar_file", text="", icon="PACKAGE" if packed else "UGLYPACKAGE").avatar = avatar.name
     _labelled(layout, s, "armature", "Armature")
     col = layout.column(align=True)
-    if s.follows is not None:
-        col.label(text=f"Follows {s.follows.name}", icon="CON_CHILDOF")
+    if follow.is_following(avatar):
+        col.label(text=f"Follows {s.follows.name}" if s.follows else "Follows a deleted armature", icon="CON_CHILDOF")
         col.operator("drape.stop_following", icon="X").avatar = avatar.name
     else:
         col.label(text="Follow a character")
@@ -80,9 +87,7 @@ def draw_rendering(layout, scene):
     box.prop(settings, "use_occluders")
     box.operator("drape.setup_render", text="Set Up Again", icon="FILE_REFRESH")
     for failure in avatar_layer.failures[-3:]:
-        col = box.column(align=True)
-        for k, line in enumerate(textwrap.wrap(failure, WRAP)):  # a sidebar label does not wrap by itself
-            col.label(text=line, icon="ERROR" if k == 0 else "BLANK1")
+        wrapped_label(box, failure, "ERROR")
 
 
 class DRAPE_PT_sidebar(bpy.types.Panel):
@@ -95,7 +100,7 @@ class DRAPE_PT_sidebar(bpy.types.Panel):
         try:
             avatar = scene_import.avatar_for(context.active_object)
         except DrapeError as e:  # several avatars follow the selected armature
-            self.layout.label(text=str(e), icon="INFO")
+            wrapped_label(self.layout, str(e), "INFO")
             return
         if avatar is None:
             self.layout.label(text="Select a Drape avatar", icon="INFO")

@@ -2,7 +2,8 @@
 armature and mesh, the bake settings, and the range the last bake covered; a scene's settings
 for rendering its avatars."""
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, PointerProperty,
+                       StringProperty)
 
 # The custom property on the avatar object that holds the baked latent, one F-curve per
 # dimension; the renderer reads whatever these curves say.
@@ -37,6 +38,9 @@ class DrapeAvatarSettings(bpy.types.PropertyGroup):
                              description="The armature the avatar's armature follows through constraints (follow.py)")
     parked_action: PointerProperty(type=bpy.types.Action, options={"HIDDEN"},
                                    description="The avatar armature's own action, set aside while it follows")
+    follow_rotation: FloatVectorProperty(size=4, default=(1.0, 0.0, 0.0, 0.0), options={"HIDDEN"},
+                                         description="The avatar armature's world rotation the follow constraints "
+                                                     "were built for")
 
     frame_start: IntProperty(name="Start", default=1, description="First frame of the bake")
     frame_end: IntProperty(name="End", default=250, description="Last frame of the bake")

@@ -14,7 +14,8 @@ def _name_of(path: str) -> str:
 
 def _build_rig(rig, name, collection, source):
     """(armature, meshes, warnings); on a failure nothing built stays."""
-    created, materials = [], []
+    created = []
+    images_before, materials_before = set(bpy.data.images), set(bpy.data.materials)
     try:
         materials, warnings = build.build_materials(rig, source)
         arm = build.build_armature(rig, name + " rig", collection, source)
@@ -25,8 +26,10 @@ def _build_rig(rig, name, collection, source):
     except Exception:
         for obj in created:
             bpy.data.objects.remove(obj)
-        for material in materials:
+        for material in set(bpy.data.materials) - materials_before:
             bpy.data.materials.remove(material)
+        for image in set(bpy.data.images) - images_before:
+            bpy.data.images.remove(image)
         raise
 
 

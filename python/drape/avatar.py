@@ -95,7 +95,8 @@ class Dynamics:
                 groups: GroupSpec = None, init: InitSpec = "rest", velocity: np.ndarray | None = None,
                 stiffness: float = 1.0, damping: float = 1.0, pose_response: float = 1.0, threads: int = 2) -> Rollout:
         """Rolls the latent forward over a motion (resampled to the model's rate) or over
-        precomputed features of shape (frames, 96) or (batch, frames, 96).
+        precomputed features of shape (frames, 96) or (batch, frames, 96) at the model's rate
+        (features from pose_features carry their rate, and another rate is refused).
 
         velocity: the initial latent velocity, shaped like the initial state (default zero); with
         `init` a state taken from an earlier rollout, it resumes that rollout.
@@ -106,6 +107,10 @@ class Dynamics:
             raise _core.DrapeError("give either a motion or precomputed features")
         if features is None:
             features = self.features(motion, groups)
+        rate = getattr(features, "frame_rate", None)  # plain arrays are taken to be at the model's rate
+        if rate is not None and abs(rate - self.frame_rate) > 1e-4 * self.frame_rate:
+            raise _core.DrapeError(f"the features were computed at {rate:g} fps and this model steps at "
+                                   f"{self.frame_rate:g} fps: compute them with its features(), or pass the motion")
         features = np.asarray(features, dtype=np.float32)
         z0 = self.initial_state(init)
         v0 = None

@@ -122,10 +122,13 @@ def _blender_scene(out: Path, motion_path: Path, gains: dict) -> dict:
     def scene_in(command: list, **flags) -> dict:
         args = json.dumps({"zip": str(ADDON_ZIP), "avatar": str(AVATAR), "motion": str(motion_path), "out": str(out),
                            "gains": gains, **flags})
-        profile = tempfile.mkdtemp(prefix="drape-demo-profile-")  # neither needs nor touches the user's Blender
-        env = dict(os.environ, BLENDER_USER_SCRIPTS=os.path.join(profile, "scripts"),
-                   BLENDER_USER_CONFIG=os.path.join(profile, "config"))
-        r = subprocess.run([*command, str(script), "--", args], capture_output=True, text=True, timeout=1200, env=env)
+        with tempfile.TemporaryDirectory(prefix="drape-demo-profile-") as profile:  # the user's Blender untouched
+            env = dict(os.environ)
+            for name, sub in (("BLENDER_USER_SCRIPTS", "scripts"), ("BLENDER_USER_CONFIG", "config")):
+                env[name] = os.path.join(profile, sub)
+                os.makedirs(env[name])  # Blender 3.4 falls back to ~/.config for a folder that does not exist
+            r = subprocess.run([*command, str(script), "--", args], capture_output=True, text=True, timeout=1200,
+                               env=env)
         lines = [l for l in r.stdout.splitlines() if l.startswith("{")]
         if r.returncode != 0 or not lines:
             raise RuntimeError(f"the Blender demo scene failed:\n{(r.stdout + r.stderr)[-3000:]}")

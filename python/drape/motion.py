@@ -85,8 +85,22 @@ def _read_mapping(path: str) -> dict[str, list[str]]:
     return {str(k): [str(j) for j in v] for k, v in data.items()}
 
 
-def pose_features(motion: _core.Motion, groups: GroupSpec = None, fps: float | None = None) -> np.ndarray:
+class PoseFeatures(np.ndarray):
+    """Pose features that carry the frame rate they were computed at (their finite differences
+    depend on it), so a rollout can refuse features of another rate than its model's."""
+
+    def __new__(cls, values, frame_rate: float):
+        out = np.asarray(values).view(cls)
+        out.frame_rate = float(frame_rate)
+        return out
+
+    def __array_finalize__(self, obj):
+        self.frame_rate = getattr(obj, "frame_rate", None)
+
+
+def pose_features(motion: _core.Motion, groups: GroupSpec = None, fps: float | None = None) -> PoseFeatures:
     """(frames, 96) float32 pose features of a motion, resampled to `fps` first when given."""
     if fps is not None and abs(fps - motion.fps) > 1e-9 * fps:
         motion = motion.resample(fps)
-    return _core.pose_features(motion.rotations, motion.parents, joint_groups(motion, groups), motion.frame_time)
+    values = _core.pose_features(motion.rotations, motion.parents, joint_groups(motion, groups), motion.frame_time)
+    return PoseFeatures(values, 1.0 / motion.frame_time)

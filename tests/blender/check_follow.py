@@ -83,8 +83,21 @@ z_core = core.rollout(dynamics.core, dynamics.features(moved), dynamics.z_ref[No
 result["bake_vs_core"] = float(np.abs(z - z_core).max())
 result["bake_keys"] = len(z)
 
+# While it follows: a clip for the avatar itself is refused, turning the avatar or deleting
+# the character makes the bake refuse rather than bake a wrong pose.
+bpy.context.view_layer.objects.active = avatar
+errors["motion while following"] = session.operator_error(lambda: bpy.ops.drape.import_motion(filepath=a["clip"]))
+avatar.rotation_euler = (0.0, 0.0, 0.5)
+bpy.context.view_layer.update()
+errors["turned"] = session.operator_error(lambda: bpy.ops.drape.bake(avatar=avatar.name))
+avatar.rotation_euler = (0.0, 0.0, 0.0)
+bpy.context.view_layer.update()
 assert bpy.ops.drape.stop_following(avatar=avatar.name) == {"FINISHED"}
 result["released"] = (avatar.drape.follows is None and own.animation_data.action == own_action and
                       not any(c.name.startswith("Drape") for pb in own.pose.bones for c in pb.constraints) and
                       all(b.use_inherit_rotation for b in own.data.bones))
+# A deleted character: the constraints lose their target, and the bake says so.
+assert bpy.ops.drape.follow_armature(avatar=avatar.name, source=witch.name) == {"FINISHED"}
+bpy.data.objects.remove(witch)
+errors["source deleted"] = session.operator_error(lambda: bpy.ops.drape.bake(avatar=avatar.name))
 session.report(result)

@@ -104,4 +104,13 @@ bpy.ops.drape.setup_render()
 addon.avatar_layer.failures.append("frame 300 of avatar 'drape-example' is not baked (the bake covers frames "
                                    "1 to 41); bake the range you render")
 result["baked_following_rendering"] = panel_texts()
+# Two avatars follow the selected character: the sidebar says to pick one.
+bpy.ops.drape.import_avatar(filepath=a["example"])
+second = bpy.context.view_layer.objects.active
+bpy.ops.drape.follow_armature(avatar=second.name, source=witch.name)
+bpy.context.view_layer.objects.active = witch
+layout = Recorder(SIDEBAR)
+addon.panel.DRAPE_PT_sidebar.draw(type("Panel", (), {"layout": layout})(), bpy.context)
+result["two_following"] = layout.too_wide(measure)
+result["two_following_lines"] = len(layout.items[0].items)
 session.report(result)

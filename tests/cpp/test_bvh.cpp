@@ -124,6 +124,8 @@ TEST(Bvh, ResamplesBySlerp) {
   EXPECT_DOUBLE_EQ(same.frame_time, 1.0 / 30.0);
   EXPECT_TRUE(same_rotation(same.rotations.back(), deg(Vec3::UnitX(), 10)));
   EXPECT_EQ(resample(thirty, 120.0).frames, 39997);  // 9,999 intervals, four steps each
+  // CMU's salsa: 1,197 frames at a printed 0.008333 s give every fourth frame at 30 fps, the last included.
+  EXPECT_EQ(resample(read_bvh(shared("cmu_60_10_salsa_m.bvh")), 30.0).frames, 300);
   EXPECT_THROW(resample(m, 0.0), Error);
   EXPECT_THROW(resample(m, std::nan("")), Error);
 }

@@ -24,12 +24,20 @@ def addon_zip(tmp_path_factory):
     return str(out)
 
 
+def profile_env(folder, **extra) -> dict:
+    """The environment of a Blender whose user profile is `folder`. The folders are made first:
+    Blender 3.4 silently falls back to ~/.config for a user folder that does not exist."""
+    paths = {"BLENDER_USER_RESOURCES": folder, "BLENDER_USER_SCRIPTS": folder / "scripts",
+             "BLENDER_USER_CONFIG": folder / "config"}
+    for path in paths.values():
+        path.mkdir(parents=True, exist_ok=True)
+    return dict(os.environ, **{k: str(v) for k, v in paths.items()}, **extra)
+
+
 def run_in_blender(host, script, args, tmp_path, timeout=900):
     if host == "blender-3.4" and shutil.which("blender") is None:
         pytest.skip("Debian's blender is installed by make")
-    profile = tmp_path / "profile"
-    env = dict(os.environ, PYTHONPATH=str(SCRIPTS), BLENDER_USER_RESOURCES=str(profile),
-               BLENDER_USER_SCRIPTS=str(profile / "scripts"), BLENDER_USER_CONFIG=str(profile / "config"))
+    env = profile_env(tmp_path / "profile", PYTHONPATH=str(SCRIPTS))
     payload = json.dumps(args)
     command = ([sys.executable, str(SCRIPTS / script), "--", payload] if host == "bpy" else
                ["blender", "-b", "--factory-startup", "--python-exit-code", "1", "--python", str(SCRIPTS / script),
@@ -44,9 +52,7 @@ def run_in_blender_ui(script, args, tmp_path, *options):
     """A script in Debian's Blender's real UI on a virtual X server (Mesa's llvmpipe OpenGL)."""
     if shutil.which("blender") is None or shutil.which("xvfb-run") is None:
         pytest.skip("Debian's blender and xvfb are installed by make")
-    profile = tmp_path / "profile"
-    env = dict(os.environ, PYTHONPATH=str(SCRIPTS), BLENDER_USER_SCRIPTS=str(profile / "scripts"),
-               BLENDER_USER_CONFIG=str(profile / "config"))
+    env = profile_env(tmp_path / "profile", PYTHONPATH=str(SCRIPTS))
     r = subprocess.run(["xvfb-run", "-a", "-s", "-screen 0 1280x800x24", "blender", "--factory-startup", *options,
                         "--python-exit-code", "1", "--python", str(SCRIPTS / script), "--", json.dumps(args)],
                        capture_output=True, text=True, timeout=600, env=env, cwd=tmp_path)
@@ -96,16 +102,15 @@ def test_batch_bake_of_a_saved_shot(addon_zip, example_path, tmp_path):
                                                           "clip": str(MOCAP[0]), "shot": str(shot)}, tmp_path)
     assert made["avatar"] == "drape-example"
     (command,) = [c for c in _readme_commands() if c.startswith("blender -b shot.blend") and "drape.bake" in c]
-    profile = tmp_path / "profile"
-    env = dict(os.environ, BLENDER_USER_SCRIPTS=str(profile / "scripts"), BLENDER_USER_CONFIG=str(profile / "config"))
+    env = profile_env(tmp_path / "profile")
     unchanged = shot.read_bytes()
 
     wrong = subprocess.run(command.replace("'drape-example'", "'nobody'"), shell=True, cwd=tmp_path,
                            capture_output=True, text=True, timeout=600, env=env)
     assert wrong.returncode != 0 and "drape: error: no object named 'nobody'" in wrong.stderr, wrong.stderr[-3000:]
-    bare = dict(env, BLENDER_USER_SCRIPTS=str(tmp_path / "no-addons"))
+    bare = profile_env(tmp_path / "bare")
     missing = subprocess.run(command, shell=True, cwd=tmp_path, capture_output=True, text=True, timeout=600, env=bare)
-    assert missing.returncode != 0 and "drape" in (missing.stdout + missing.stderr), missing.stderr[-3000:]
+    assert missing.returncode != 0 and "No module named 'drape_blender'" in missing.stderr, missing.stderr[-3000:]
     assert shot.read_bytes() == unchanged
 
     r = subprocess.run(command, shell=True, cwd=tmp_path, capture_output=True, text=True, timeout=600, env=env)
@@ -130,12 +135,14 @@ def test_any_armature_drives_an_avatar_live_and_its_bake(host, addon_zip, exampl
     witch = next(r for r in RIGS if "witch" in r.name)
     result = run_in_blender(host, "check_follow.py", {"zip": addon_zip, "example": str(example_path), "rig": str(witch),
                                                      "clip": str(MOCAP[0])}, tmp_path)
-    assert result["pose"]["rotation_rad"] < 1e-3 and result["pose"]["position_m"] < 1e-4, result["pose"]
-    assert result["bake_keys"] == 90 and result["bake_vs_core"] < 1e-3, result
+    assert result["pose"]["rotation_rad"] < 2e-5 and result["pose"]["position_m"] < 1e-5, result["pose"]
+    assert result["bake_keys"] == 90 and result["bake_vs_core"] < 1e-4, result
     assert result["released"]
     errors = result["errors"]
     assert "own armature" in errors["own armature"] and "armature" in errors["a mesh"], errors
     assert "scaled" in errors["scaled"], errors
+    assert "Stop Following" in errors["motion while following"], errors
+    assert "turned after Follow" in errors["turned"] and "is gone" in errors["source deleted"], errors
 
 
 @pytest.mark.parametrize("host", HOSTS)
@@ -143,7 +150,9 @@ def test_every_panel_text_fits_the_default_sidebar(host, addon_zip, example_path
     witch = next(r for r in RIGS if "witch" in r.name)
     result = run_in_blender(host, "check_panel.py", {"zip": addon_zip, "example": str(example_path), "rig": str(witch),
                                                     "clip": str(MOCAP[0])}, tmp_path)
-    assert result == {"unbaked": [], "baked_following_rendering": []}, result
+    assert result == {"unbaked": [], "baked_following_rendering": [], "two_following": [],
+                      "two_following_lines": result["two_following_lines"]}, result
+    assert result["two_following_lines"] >= 2
 
 
 def test_the_interactive_bake_cancels_with_esc_and_is_one_undo_step(addon_zip, example_path, tmp_path):
@@ -214,9 +223,7 @@ def test_avatar_renders_in_the_scene_with_meshes_shadows_and_the_cli_pixels(host
     assert difference.max() < 4 / 255 and difference.mean() < 0.2 / 255, (difference.max() * 255, difference.mean() * 255)
 
     if host == "blender-3.4":  # the README's farm commands on the saved shot give F12's frame
-        profile = tmp_path / "profile"
-        env = dict(os.environ, BLENDER_USER_SCRIPTS=str(profile / "scripts"),
-                   BLENDER_USER_CONFIG=str(profile / "config"))
+        env = profile_env(tmp_path / "profile")
         commands = _readme_render_commands()
         assert len(commands) == 2
         for command in commands:
@@ -237,7 +244,7 @@ def test_the_readme_lines_install_and_enable_the_addon_in_the_bpy_module(tmp_pat
     text = (ROOT / "README.md").read_text()
     install, enable = [b for b in re.findall(r"```python\n(.*?)```", text, re.S)
                        if "package_install_files" in b or "addon_utils.enable" in b]
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "profile"))
+    env = profile_env(tmp_path / "profile")
     r = subprocess.run([sys.executable, "-c", install], cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
     assert r.returncode == 0, r.stderr[-2000:]
     check = enable + "\nimport bpy\nprint('DRAPE-ENABLED', hasattr(bpy.types.Object, 'drape'), 'bake' in dir(bpy.ops.drape))\n"
@@ -275,7 +282,7 @@ def test_the_viewport_draws_the_gaussians_depth_tested_and_follows_frames_and_ke
 
 def test_the_bake_benchmark_runs_and_extrapolates_keyframe_insert(addon_zip, example_path, tmp_path):
     """benchmarks/bake_throughput.py at a small size (docs/benchmarks.md runs it at 10,000 frames)."""
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "profile"))
+    env = profile_env(tmp_path / "profile")
     r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "bake_throughput.py"), "--frames", "300",
                         "--insert-frames", "100", "--zip", addon_zip, "--example", str(example_path)],
                        capture_output=True, text=True, timeout=600, env=env)

@@ -27,6 +27,16 @@ def test_read_bvh_and_features_of_a_cmu_clip():
     assert np.isfinite(f).all()
 
 
+def test_features_of_another_rate_are_refused(example):
+    """Features carry their frame rate: the model's rate goes through, another is one clear error."""
+    motion = drape.read_bvh(MOCAP[0])
+    at_model_rate = drape.pose_features(motion, fps=example.dynamics.frame_rate)
+    assert at_model_rate.frame_rate == 30.0 and at_model_rate[5:].frame_rate == 30.0
+    np.testing.assert_array_equal(example.dynamics.rollout(features=at_model_rate).z, example.dynamics.rollout(motion).z)
+    with pytest.raises(drape.DrapeError, match="computed at 120 fps and this model steps at 30 fps"):
+        example.dynamics.rollout(features=drape.pose_features(motion))
+
+
 def test_rollout_shapes_and_determinism(example):
     motion = procedural.walk_turn_stop()
     a = example.dynamics.rollout(motion, groups="drape")

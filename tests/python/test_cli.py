@@ -131,8 +131,8 @@ def test_demo_writes_latents_a_plot_and_a_baked_blend(tmp_path, example_path):
     blend = tmp_path / "drape-demo.blend"
     assert blend.read_bytes()[:12] == b"BLENDER-v304" and "opens in Blender 3.4 and later" in r.stdout
     import os
-    env = dict(os.environ, BLENDER_USER_SCRIPTS=str(tmp_path / "profile" / "scripts"),
-               BLENDER_USER_CONFIG=str(tmp_path / "profile" / "config"))
+    from test_addon import profile_env
+    env = profile_env(tmp_path / "profile")
     zip_path = ROOT / "build" / "drape-blender.zip"
     subprocess.run(["blender", "-b", "--factory-startup", "--python-expr",
                     f"import bpy; bpy.ops.preferences.addon_install(filepath={str(zip_path)!r})"],

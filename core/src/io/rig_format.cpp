@@ -1,6 +1,7 @@
 #include "rig_format.hpp"
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <set>
@@ -117,19 +118,22 @@ static void read_materials(const tinygltf::Model& model, const std::string& sour
     out.name = m.name.empty() ? "material " + std::to_string(i) : m.name;
     const std::string what = "material '" + out.name + "'";
     if (pbr.baseColorFactor.size() != 4) fail(source, what + ": its base colour factor needs 4 values");
-    for (int c = 0; c < 4; ++c) out.base_color[std::size_t(c)] = float(pbr.baseColorFactor[std::size_t(c)]);
+    for (int c = 0; c < 4; ++c) {  // exporters round: a hair past [0, 1] is the bound, more is an error
+      const double v = pbr.baseColorFactor[std::size_t(c)];
+      out.base_color[std::size_t(c)] = float(v >= -1e-3 && v <= 1 + 1e-3 ? std::clamp(v, 0.0, 1.0) : v);
+    }
     out.metallic = float(pbr.metallicFactor);
     out.roughness = float(pbr.roughnessFactor);
     out.alpha_mode = m.alphaMode;
     out.alpha_cutoff = float(m.alphaCutoff);
     out.double_sided = m.doubleSided;
-    if (const int t = pbr.baseColorTexture.index; t >= 0) {
+    // A texture on a second UV set is left out (the rig's meshes carry one); the factor stays.
+    if (const int t = pbr.baseColorTexture.index; t >= 0 && pbr.baseColorTexture.texCoord == 0) {
       if (std::size_t(t) >= model.textures.size())
         fail(source, what + " names texture " + std::to_string(t) + " of " + std::to_string(model.textures.size()));
       const int src = model.textures[std::size_t(t)].source;
       if (src < 0 || std::size_t(src) >= model.images.size())
         fail(source, what + ": its texture names image " + std::to_string(src) + " of " + std::to_string(model.images.size()));
-      if (pbr.baseColorTexture.texCoord != 0) fail(source, what + ": its base colour texture uses a second UV set");
       if (const auto it = texture_of.find(t); it != texture_of.end()) {
         out.base_color_texture = it->second;
       } else {

@@ -72,16 +72,18 @@ Motion drop_leading_frames(const Motion& motion, int first) {
 Motion resample(const Motion& motion, double fps) {
   motion.validate();
   if (!(fps > 0) || !std::isfinite(fps) || fps > 10000) throw Error("target frame rate must be in (0, 10000]");
-  // A BVH file prints its frame time with about six digits (0.0333333 for 30 fps), so the rates
-  // match only to ~1e-6: a clip at the target rate is taken frame for frame, and the count
-  // tolerates that relative error, or 10,000 frames at "30" fps would lose their last one.
-  if (std::abs(fps * motion.frame_time - 1.0) < 1e-5) {
+  // A BVH file prints its frame time to six decimals (CMU's 0.008333 for 120 fps, 0.0333333 for
+  // 30), a relative error up to ~1e-4: a clip at the target rate within that is taken frame for
+  // frame, and the count tolerates it (at most half a frame), or 1,197 frames at "120" fps would
+  // give 299 at 30, not 300, and 10,000 at "30" lose their last one.
+  constexpr double kPrinted = 1e-4;
+  if (std::abs(fps * motion.frame_time - 1.0) < kPrinted) {
     Motion out = motion;
     out.frame_time = 1.0 / fps;
     return out;
   }
   const double steps = motion.duration() * fps;
-  const long out_frames = long(std::floor(steps * (1.0 + 1e-5) + 1e-6)) + 1;
+  const long out_frames = long(std::floor(steps + std::min(0.5, kPrinted * steps) + 1e-6)) + 1;
   if (out_frames > 50'000'000 / std::max(1, motion.joints()))
     throw Error("resampling to " + (std::ostringstream() << fps).str() + " fps gives too many frames");
   Motion out;
