@@ -9,6 +9,7 @@ pybind11_add_module(_core
   avatar.cpp
   gaussian_avatar.cpp
   scene.cpp
+  system.cpp
 )
 target_link_libraries(_core PRIVATE drape_core)
 # OpenBLAS's symbols stay inside the module: Blender and NumPy bring BLAS libraries of their own.

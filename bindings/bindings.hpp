@@ -13,5 +13,6 @@ void bind_render(pybind11::module_& m);
 void bind_avatar(pybind11::module_& m);
 void bind_gaussian_avatar(pybind11::module_& m);
 void bind_scene(pybind11::module_& m);
+void bind_system(pybind11::module_& m);
 
 }  // namespace drape

@@ -19,4 +19,5 @@ PYBIND11_MODULE(_core, m) {
   drape::bind_avatar(m);
   drape::bind_gaussian_avatar(m);
   drape::bind_scene(m);
+  drape::bind_system(m);
 }

@@ -16,6 +16,7 @@ add_library(drape_core STATIC
   src/avatar/pose_input.cpp
   src/avatar/model.cpp
   src/common/parallel.cpp
+  src/common/isa.cpp
   src/avatar/nn.cpp
   src/avatar/decoder.cpp
   src/avatar/gaussian_avatar.cpp
@@ -35,10 +36,28 @@ add_library(drape_core STATIC
   src/render/depth_order.cpp
   src/scene/occluders.cpp
 )
-# The splat rasterizer's pixel loops are 16 floats wide: one AVX-512 vector where there is one
-# (GCC prefers 256-bit vectors otherwise; measured in docs/benchmarks.md).
-if(DRAPE_ARCH STREQUAL "native")
-  set_source_files_properties(src/render/rasterize.cpp PROPERTIES COMPILE_OPTIONS "-mprefer-vector-width=512")
+# Kernels built once per instruction set and chosen at run time (drape/common/isa.hpp): each an
+# object library of its own, so none of the core's flags (DRAPE_ARCH) reach it. Without
+# -fno-trapping-math GCC leaves their masked loops scalar. The AVX-512 build's rows of 16 floats
+# are one vector (GCC prefers 256-bit ones unless told).
+set(DRAPE_KERNEL_ISAS portable)
+set(DRAPE_KERNEL_FLAGS_portable "")
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  list(APPEND DRAPE_KERNEL_ISAS avx2 avx512)
+  set(DRAPE_KERNEL_FLAGS_portable -march=x86-64-v2)
+  set(DRAPE_KERNEL_FLAGS_avx2 -march=x86-64-v3)
+  set(DRAPE_KERNEL_FLAGS_avx512 -march=x86-64-v4 -mprefer-vector-width=512)
+endif()
+foreach(isa IN LISTS DRAPE_KERNEL_ISAS)
+  add_library(drape_kernels_${isa} OBJECT src/render/blend_kernel.cpp)
+  target_include_directories(drape_kernels_${isa} PRIVATE include)
+  target_compile_definitions(drape_kernels_${isa} PRIVATE DRAPE_KERNEL_NS=kernel_${isa})
+  target_compile_options(drape_kernels_${isa} PRIVATE ${DRAPE_KERNEL_FLAGS_${isa}} -fno-trapping-math -Wall -Wextra)
+  set_target_properties(drape_kernels_${isa} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  target_sources(drape_core PRIVATE $<TARGET_OBJECTS:drape_kernels_${isa}>)
+endforeach()
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  target_compile_definitions(drape_core PRIVATE DRAPE_X86_KERNELS)
 endif()
 target_include_directories(drape_core PUBLIC include)
 # The decoder's matrix products run on Debian's OpenBLAS, which is built for every x86-64 and picks

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import copy
-import platform
 import time
 
 import numpy as np
@@ -65,8 +64,8 @@ def bench_dynamics(frames: int = 2000, quick: bool = False) -> dict:
     out = {
         "benchmark": "latent dynamics rollout",
         "sizes": {"latent_dim": 128, "pose_features": 96, "width": 256, "hidden_layers": 4, "networks": 4},
-        "frames": frames, "threads": THREADS, "cpu": platform.processor() or platform.machine(),
-        "torch": torch.__version__, "core_march": _core.BUILD_ARCH, "core_bf16_weights": core.bf16_weights,
+        "frames": frames, "threads": THREADS, "system": _core.system(),
+        "torch": torch.__version__, "core_bf16_weights": core.bf16_weights,
         "cpp": {}, "pytorch": {}, "ratio": {},
     }
     variants = _torch_variants(model, quick)  # scripted and compiled once; compile specializes per batch

@@ -3,7 +3,6 @@ PyTorch (models/splatting.render_reference), on the same avatar-like scene, forw
 plus backward, at the paper's quarter resolution and at 512 x 512."""
 from __future__ import annotations
 
-import platform
 from types import SimpleNamespace
 
 import numpy as np
@@ -80,8 +79,7 @@ def bench_render(quick: bool = False, n: int = 262144) -> dict:
     scene = avatar_layout(n)
     tensors = [torch.from_numpy(a) for a in scene]
     out = {"benchmark": "splat renderer", "gaussians": n, "sh_degree": 2, "threads": THREADS,
-           "cpu": platform.processor() or platform.machine(), "torch": torch.__version__,
-           "core_march": _core.BUILD_ARCH, "resolutions": {}}
+           "system": _core.system(), "torch": torch.__version__, "resolutions": {}}
     repeats = 1 if quick else 5
     for width, height in RESOLUTIONS:
         cam = frontal_camera(width, height)

@@ -65,8 +65,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=0, help="threads (default: all)")
     _add_gains(p)
 
-    p = sub.add_parser("info", help="describe an avatar file")
-    p.add_argument("model")
+    p = sub.add_parser("info", help="describe an avatar file, or (--system) this machine's kernel paths")
+    p.add_argument("model", nargs="?")
+    p.add_argument("--system", action="store_true",
+                   help="the CPU and the instruction-set path each kernel takes on it (DRAPE_ISA lowers it)")
 
     p = sub.add_parser("demo", help="roll the example model out over Drape's default motion and plot it")
     p.add_argument("--model", default=None, help="avatar file (default: the shipped example)")
@@ -297,6 +299,15 @@ def _evaluate_avatar(args) -> int:
     return 0
 
 
+def describe_system() -> str:
+    s = _core.system()
+    lines = [f"cpu              {s['cpu'] or '(unknown)'}",
+             f"paths            this CPU: {s['cpu_path']}; in use: {s['active_path']} (DRAPE_ISA lowers it)",
+             f"build            -march={s['build_arch'] or '(compiler default)'}"]
+    lines += [f"  {name:<28} {path}" for name, path in s["kernels"].items()]
+    return "\n".join(lines)
+
+
 def argv_for_provenance():
     """The command line as typed, when run as python3 -m drape."""
     return sys.argv[1:] if sys.argv and sys.argv[0].endswith(("__main__.py", "drape")) else None
@@ -318,8 +329,13 @@ def main(argv: list[str] | None = None) -> int:
                   (f" and {args.animation}" if args.animation else "") + status)
             return 0
         if args.command == "info":
-            from .avatar import load
-            print(load(args.model).describe())
+            if args.system:
+                print(describe_system())
+            if args.model:
+                from .avatar import load
+                print(load(args.model).describe())
+            elif not args.system:
+                raise _core.DrapeError("give an avatar file, or --system")
             return 0
         if args.command == "demo":
             from .demo import run_demo

@@ -7,6 +7,7 @@
 #include <numeric>
 #include <random>
 
+#include "drape/common/isa.hpp"
 #include "drape/error.hpp"
 #include "drape/render/splat.hpp"
 
@@ -150,6 +151,33 @@ TEST(Splat, MatchesTheEveryPixelReferenceOnRandomScenes) {
       EXPECT_GT(median_same, median_total - 3);
     }
   }
+}
+
+// Every blending path this CPU can run (forced as DRAPE_ISA would) against the every-pixel
+// reference and against each other, with occluders and with the backward pass's trace.
+TEST(Splat, EveryInstructionSetPathMatchesTheReferenceAndTheOthers) {
+  const GaussianCloud g = random_scene(300, 1, 23);
+  const PinholeCamera c = camera(70, 45);
+  RenderOptions o;
+  o.background = {0.1f, 0.2f, 0.3f};
+  RenderOptions occluded = o;
+  occluded.occluder_depth.assign(std::size_t(c.width) * c.height, std::numeric_limits<float>::infinity());
+  for (std::size_t i = 0; i < occluded.occluder_depth.size(); i += 3) occluded.occluder_depth[i] = 4.0f;
+  const RenderImage ref = reference(g, c, o), ref_occluded = reference(g, c, occluded);
+  std::vector<RenderImage> images;
+  for (int k = 0; k <= int(cpu_isa()); ++k) {
+    const Isa isa = Isa(k);
+    SCOPED_TRACE(isa_name(isa));
+    force_isa(isa);
+    EXPECT_EQ(std::string(blend_path()), isa_name(std::min(isa, Isa::kAvx512)));  // AMX blends with AVX-512
+    images.push_back(render_gaussians(g, c, o));
+    expect_images_near(images.back(), ref, 1e-4f);
+    expect_images_near(render_gaussians(g, c, occluded), ref_occluded, 1e-4f);
+    expect_images_near(images.back(), images.front(), 1e-5f);
+  }
+  force_isa(cpu_isa());
+  EXPECT_THROW(isa_from_name("sse9"), Error);
+  if (cpu_isa() < Isa::kAmx) EXPECT_THROW(force_isa(Isa::kAmx), Error);
 }
 
 TEST(Splat, OneIsotropicGaussianHasTheAnalyticFootprint) {

@@ -148,3 +148,36 @@ def test_demo_writes_latents_a_plot_and_a_baked_blend(tmp_path, example_path):
         demo = np.asarray(im.convert("RGB"), dtype=np.float32) / 255
     assert shot.shape == demo.shape and shot.std() > 0.05
     assert np.abs(shot - demo).mean() < 0.05, np.abs(shot - demo).mean()
+
+
+def test_info_system_names_the_cpu_and_the_path_of_each_kernel():
+    import os
+    import re
+    r = drape_cli("info", "--system")
+    assert r.returncode == 0, r.stderr
+    assert "cpu " in r.stdout and "in use:" in r.stdout and "splat blending" in r.stdout
+    lowered = subprocess.run([sys.executable, "-m", "drape", "info", "--system"], capture_output=True, text=True,
+                             timeout=300, env=dict(os.environ, DRAPE_ISA="portable"))
+    assert lowered.returncode == 0 and "in use: portable" in lowered.stdout, lowered.stderr
+    assert re.search(r"splat blending\s+portable", lowered.stdout), lowered.stdout
+    bad = subprocess.run([sys.executable, "-m", "drape", "info", "--system"], capture_output=True, text=True,
+                         timeout=300, env=dict(os.environ, DRAPE_ISA="sse9"))
+    assert bad.returncode == 1 and bad.stderr.strip().splitlines() == [
+        "drape: error: instruction-set path 'sse9' is none of portable, avx2, avx512, amx"], bad.stderr
+
+
+def test_the_readmes_command_line_section_runs_as_written(tmp_path):
+    """Every command of the README's "Command line" block but the benchmarks (test_bench_* run
+    those quickly), pasted from the repository root; the bake's output goes to a temporary folder."""
+    import re
+    from conftest import ROOT
+    text = (ROOT / "README.md").read_text()
+    block = re.findall(r"```sh\n(.*?)```", text.split("## Command line\n", 1)[1], re.S)[0]
+    commands = [c.split("  #")[0].strip() for c in block.replace("\\\n", " ").splitlines() if c.strip()]
+    quick = [c for c in commands if " bench " not in c]
+    assert len(quick) == 4, commands
+    for command in quick:
+        r = subprocess.run(command.replace("--out latents.npz", f"--out {tmp_path / 'latents.npz'}"), shell=True,
+                           cwd=ROOT, capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, (command, r.stderr)
+    assert (tmp_path / "latents.npz").exists()

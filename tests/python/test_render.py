@@ -39,9 +39,24 @@ def _settings(s, cam):
     return s
 
 
+PATHS = ["portable", "avx2", "avx512", "amx"]
+RUNNABLE = PATHS[:PATHS.index(drape._core.system()["cpu_path"]) + 1]
+
+
+@pytest.fixture(params=PATHS)
+def isa(request):
+    """Each instruction-set path of the kernels this CPU can run, forced as DRAPE_ISA would."""
+    if request.param not in RUNNABLE:
+        pytest.skip(f"this CPU has no {request.param}")
+    drape._core.force_isa(request.param)
+    yield request.param
+    drape._core.force_isa(RUNNABLE[-1])
+
+
 @pytest.mark.parametrize("coefficients", [1, 4, 9, 16])
 @pytest.mark.parametrize("setting", range(len(SETTINGS)))
-def test_the_core_matches_the_pytorch_implementation(coefficients, setting):
+def test_the_core_matches_the_pytorch_implementation(coefficients, setting, isa):
+    assert drape._core.system()["kernels"]["splat blending"] == ("avx512" if isa == "amx" else isa)
     cam = camera()
     args, s = scene(coefficients=coefficients, seed=coefficients), _settings(SETTINGS[setting], cam)
     core = rendering.render_gaussians(*args, cam, **s)
@@ -56,7 +71,7 @@ def test_the_core_matches_the_pytorch_implementation(coefficients, setting):
 
 
 @pytest.mark.parametrize("setting", range(len(SETTINGS)))
-def test_the_core_gradients_match_autograd_on_the_pytorch_implementation(setting):
+def test_the_core_gradients_match_autograd_on_the_pytorch_implementation(setting, isa):
     cam = camera()
     args, s = scene(seed=7), _settings(SETTINGS[setting], cam)
     tensors = [torch.tensor(a, requires_grad=True) for a in args]

@@ -4,22 +4,18 @@
 #include <cstring>
 
 #include "activations.hpp"
+#include "drape/common/isa.hpp"
 #include "drape/dynamics/dense_kernel.hpp"
 
 #if defined(__AMX_BF16__) && defined(__AMX_TILE__) && defined(__AVX512BF16__)
 #define DRAPE_HAVE_AMX 1
 #include <immintrin.h>
-#include <sys/syscall.h>
-#include <unistd.h>
 #endif
 
 namespace drape::amx {
 
 #ifdef DRAPE_HAVE_AMX
 namespace {
-
-constexpr long kArchReqXcompPerm = 0x1023;
-constexpr long kXfeatureXtiledata = 18;
 
 struct TileConfig {
   std::uint8_t palette = 1, start_row = 0, reserved[14] = {};
@@ -126,10 +122,7 @@ void configure(int m) {
 
 }  // namespace
 
-bool available() {
-  static const bool ok = syscall(SYS_arch_prctl, kArchReqXcompPerm, kXfeatureXtiledata) == 0;
-  return ok;
-}
+bool available() { return active_isa() == Isa::kAmx; }  // the CPU and the OS allow it, and DRAPE_ISA does
 
 void split(const float* x, int ldx, int rows, int in, int k_tiles, std::uint16_t* hi, std::uint16_t* lo) {
   const int k_pad = 32 * k_tiles;

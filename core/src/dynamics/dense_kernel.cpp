@@ -187,6 +187,15 @@ void DenseInput::hold(int rows, int in) {
   held_.assign(std::size_t(rows) * ldx_, 0.0f);
 }
 
+std::string dense_layers_path() {
+#ifdef __AVX512F__
+  const std::string vector = "avx512 (compiled in)";
+#else
+  const std::string vector = std::string("generic loops, compiled for -march=") + DRAPE_BUILD_ARCH;
+#endif
+  return amx::available() ? "amx, else " + vector : vector;
+}
+
 void amx_release() {
   if (amx::available()) amx::release();
 }

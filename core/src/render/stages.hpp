@@ -4,14 +4,11 @@
 #include <vector>
 
 #include "../common/parallel.hpp"
+#include "blend_kernel.hpp"  // the tile size and the alpha thresholds
 #include "drape/render/splat.hpp"
 
 namespace drape::splat {
 
-constexpr int kTile = 16;
-constexpr float kMinAlpha = 1.0f / 255.0f;
-constexpr float kMaxAlpha = 0.99f;
-constexpr float kMinTransmittance = 1e-4f;
 constexpr float kDilation = 0.3f;  // pixels^2 added to the projected covariance's diagonal
 
 // One Gaussian on the image (project.cpp); an extent of 0 means culled.

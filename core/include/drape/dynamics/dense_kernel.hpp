@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 #include <bit>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "drape/dynamics/model.hpp"
@@ -99,5 +100,9 @@ class PackedDense {
 
 // Done with the kernel on this thread: frees its AMX tile state, if any.
 void amx_release();
+
+// The path the dense layers take here: "amx" (for calls of kUniformRows rows or more) when in
+// use, else the vector code this build was compiled with, which DRAPE_ISA does not change yet.
+std::string dense_layers_path();
 
 }  // namespace drape

@@ -76,6 +76,9 @@ struct RenderImage {
   std::size_t memory_bytes = 0;     // working memory the render used
 };
 
+// The instruction-set path the blending kernel takes in this process (drape/common/isa.hpp).
+const char* blend_path();
+
 // Throws drape::Error naming the first bad input (non-finite values, non-positive scales, zero
 // quaternions, opacities outside [0, 1], wrong sizes, a camera or image that makes no sense,
 // more working memory than options.memory_limit).

@@ -1,0 +1,28 @@
+#pragma once
+// The instruction-set paths of Drape's dispatched kernels, which one this CPU can run, and which
+// one the process uses: the best the CPU offers, or a lower one that DRAPE_ISA
+// (portable|avx2|avx512|amx) or force_isa asks for, so every path can be tested and measured on
+// one machine. The rest of the core is compiled for the build's target (DRAPE_ARCH).
+#include <string>
+
+namespace drape {
+
+enum class Isa { kPortable = 0, kAvx2 = 1, kAvx512 = 2, kAmx = 3 };
+
+const char* isa_name(Isa isa);
+// Throws drape::Error listing the names.
+Isa isa_from_name(const std::string& name);
+// The best path this CPU (and, for AMX's tiles, the OS) allows: AVX2 with FMA; AVX-512 F, BW, DQ
+// and VL; AMX-BF16 on top of those.
+Isa cpu_isa();
+// cpu_isa(), or the path DRAPE_ISA names when it is set (read once; an unknown name or a path
+// this CPU lacks is an Error at first use).
+Isa active_isa();
+// For tests and benchmarks: use `isa` from now on; throws drape::Error when this CPU lacks it.
+void force_isa(Isa isa);
+// The path a kernel built for paths up to `best` runs: the lower of the two.
+inline Isa kernel_isa(Isa best) { return active_isa() < best ? active_isa() : best; }
+// The CPU's model name, as the OS reports it ("" where it does not).
+std::string cpu_model();
+
+}  // namespace drape

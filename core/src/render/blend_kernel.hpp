@@ -1,0 +1,54 @@
+#pragma once
+// Stage 3's inner kernel, front-to-back blending of one 16x16 tile, built once per instruction
+// set (blend_kernel.cpp with DRAPE_KERNEL_NS and that set's flags) and chosen at run time
+// (blend_kernels). Only plain data crosses this boundary: the per-ISA translation units include
+// no Eigen and no standard-library templates, whose out-of-line copies compiled for a wider
+// instruction set could otherwise be the ones the linker keeps for the whole library.
+#include <cstddef>
+#include <cstdint>
+
+#include "drape/common/isa.hpp"
+
+namespace drape::splat {
+
+constexpr int kTile = 16;
+constexpr float kMinAlpha = 1.0f / 255.0f;
+constexpr float kMaxAlpha = 0.99f;
+constexpr float kMinTransmittance = 1e-4f;
+
+// A projected Gaussian, one cache line.
+struct alignas(64) Packed {
+  float x, y, conic_a, conic_b, conic_c, opacity, depth, r, g, b;
+  int extent_y;
+};
+
+struct BlendArgs {
+  int width, height, tiles_x;
+  const std::uint32_t *offsets, *ids;  // the tile lists (TileBins)
+  const Packed* packed;
+  const float* occluder;  // width x height camera depths, or null
+  float background[3];
+  float *rgb, *alpha, *depth, *median_depth;  // the image (RenderImage)
+  float* transmittance;                       // the trace for the backward pass, or null
+  std::uint32_t* end;
+};
+
+using BlendTile = void (*)(std::size_t tile, const BlendArgs& args);
+
+// Versions with and without the occluder test and the trace: each costs the loop loads and a
+// store per pixel, so it is compiled in only where used.
+struct BlendKernels {
+  BlendTile plain, occluded, traced, occluded_traced;
+  BlendTile pick(bool occluded_, bool traced_) const {
+    return occluded_ ? (traced_ ? occluded_traced : occluded) : (traced_ ? traced : plain);
+  }
+};
+
+namespace kernel_portable { extern const BlendKernels blend; }
+namespace kernel_avx2 { extern const BlendKernels blend; }
+namespace kernel_avx512 { extern const BlendKernels blend; }
+
+// The kernels for `isa` (or the best one built below it), and the path they were built for.
+const BlendKernels& blend_kernels(Isa isa, Isa* built = nullptr);
+
+}  // namespace drape::splat
