@@ -16,9 +16,10 @@ constexpr float kMinAlpha = 1.0f / 255.0f;
 constexpr float kMaxAlpha = 0.99f;
 constexpr float kMinTransmittance = 1e-4f;
 
-// A projected Gaussian, one cache line.
+// A projected Gaussian, one cache line. `reach` bounds the quadratic form where it can still
+// count: 1/2 (a dx^2 + c dy^2) + b dx dy <= reach wherever opacity * e^-form >= 1/255.
 struct alignas(64) Packed {
-  float x, y, conic_a, conic_b, conic_c, opacity, depth, r, g, b;
+  float x, y, conic_a, conic_b, conic_c, opacity, depth, r, g, b, reach;
   int extent_y;
 };
 

@@ -2,6 +2,7 @@
 // packed one per cache line, then each tile is blended by the kernel of the instruction set in
 // use (blend_kernel.cpp, built once per set).
 #include <algorithm>
+#include <cmath>
 #include <memory>
 
 #include "blend_kernel.hpp"
@@ -45,7 +46,10 @@ void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& ca
   parallel_for((n + kChunk - 1) / kChunk, threads, [&](std::size_t chunk, int) {
     for (std::size_t i = chunk * kChunk; i < std::min(n, (chunk + 1) * kChunk); ++i)
       packed[i] = {p.x[i], p.y[i], p.conic_a[i], p.conic_b[i], p.conic_c[i], p.opacity[i], p.depth[i],
-                   p.rgb[3 * i], p.rgb[3 * i + 1], p.rgb[3 * i + 2], p.extent_y[i]};
+                   p.rgb[3 * i], p.rgb[3 * i + 1], p.rgb[3 * i + 2],
+                   // ln(255 opacity), padded by a part in 1,000 for the kernel's float rounding
+                   p.opacity[i] * 255.0f > 1.0f ? std::log(p.opacity[i] * 255.0f) * 1.001f + 1e-4f : 0.0f,
+                   p.extent_y[i]};
   });
   const BlendArgs args{cam.width, cam.height, bins.tiles_x, bins.offsets.data(), bins.ids.data(), packed.get(),
                        options.occluder_depth.empty() ? nullptr : options.occluder_depth.data(),
