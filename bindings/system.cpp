@@ -25,9 +25,10 @@ void bind_system(py::module_& m) {
       },
       "The CPU, the best instruction-set path it allows, the one in use (DRAPE_ISA can lower it) and "
       "the path each kernel takes.");
-  m.def("force_isa", [](const std::string& name) { force_isa(isa_from_name(name)); }, py::arg("path"),
-        "Use the given path (portable, avx2, avx512, amx) from now on, for tests and benchmarks; a path this CPU "
-        "lacks is an error.");
+  m.def("force_isa", [](const std::string& name) { return std::string(isa_name(force_isa(isa_from_name(name)))); },
+        py::arg("path"),
+        "Use the given path (portable, avx2, avx512, amx) from now on, for tests and benchmarks (not while kernels "
+        "run); returns the path used before. A path this CPU lacks is an error.");
 }
 
 }  // namespace drape

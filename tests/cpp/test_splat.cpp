@@ -10,6 +10,8 @@
 #include "drape/common/isa.hpp"
 #include "drape/error.hpp"
 #include "drape/render/splat.hpp"
+#include "render/blend_span.hpp"
+#include "render/stages.hpp"
 
 using namespace drape;
 
@@ -165,6 +167,7 @@ TEST(Splat, EveryInstructionSetPathMatchesTheReferenceAndTheOthers) {
   for (std::size_t i = 0; i < occluded.occluder_depth.size(); i += 3) occluded.occluder_depth[i] = 4.0f;
   const RenderImage ref = reference(g, c, o), ref_occluded = reference(g, c, occluded);
   std::vector<RenderImage> images;
+  const Isa before = active_isa();
   for (int k = 0; k <= int(cpu_isa()); ++k) {
     const Isa isa = Isa(k);
     SCOPED_TRACE(isa_name(isa));
@@ -173,11 +176,49 @@ TEST(Splat, EveryInstructionSetPathMatchesTheReferenceAndTheOthers) {
     images.push_back(render_gaussians(g, c, o));
     expect_images_near(images.back(), ref, 1e-4f);
     expect_images_near(render_gaussians(g, c, occluded), ref_occluded, 1e-4f);
-    expect_images_near(images.back(), images.front(), 1e-5f);
+    if (images.size() > 1) expect_images_near(images.back(), images.front(), 1e-5f);
   }
-  force_isa(cpu_isa());
+  force_isa(before);
   EXPECT_THROW(isa_from_name("sse9"), Error);
   if (cpu_isa() < Isa::kAmx) EXPECT_THROW(force_isa(Isa::kAmx), Error);
+}
+
+// The blending's row-span test on long thin Gaussians (ill-conditioned for it), many at the
+// edge of counting: a row it skips never holds a pixel whose fragment counts, by the blend's
+// own float arithmetic; and it does skip most rows of a needle's tiles that miss it.
+TEST(Splat, TheRowSpanTestNeverSkipsAFragmentThatCounts) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> unit(0, 1);
+  int rows = 0, skipped = 0;
+  for (int i = 0; i < 20000; ++i) {
+    const float length = 20.0f + 1000.0f * unit(rng), width = 0.3f + 0.5f * unit(rng), angle = 6.3f * unit(rng);
+    const Eigen::Matrix2f R = Eigen::Rotation2Df(angle).toRotationMatrix();
+    const Eigen::Matrix2f cov = R * Eigen::Vector2f(length * length, width * width).asDiagonal() * R.transpose() +
+                                splat::kDilation * Eigen::Matrix2f::Identity();
+    const Eigen::Matrix2f conic = cov.inverse();
+    splat::Packed q{};
+    q.x = 1000 * unit(rng), q.y = 1000 * unit(rng);
+    q.conic_a = conic(0, 0), q.conic_b = conic(0, 1), q.conic_c = conic(1, 1);
+    q.opacity = i % 2 ? splat::kMinAlpha * (1.0f + 0.2f * unit(rng)) : unit(rng);
+    q.reach = splat::reach_of(q.opacity);
+    for (int t = 0; t < 40; ++t) {  // tiles around the needle's reach
+      const float x0 = std::floor(q.x + (2 * unit(rng) - 1) * length), y0 = std::floor(q.y + (2 * unit(rng) - 1) * length);
+      for (int row = 0; row < splat::kTile; ++row) {
+        const float dy = y0 + row + 0.5f - q.y;
+        bool counts = false;
+        for (int k = 0; k < splat::kTile; ++k) {
+          const float dx = x0 + k + 0.5f - q.x;
+          const float power = -0.5f * (q.conic_a * dx * dx + q.conic_c * dy * dy) - q.conic_b * dx * dy;
+          counts |= q.opacity * std::exp(std::min(power, 0.0f)) >= splat::kMinAlpha;
+        }
+        const bool may = splat::row_may_count(q, dy, x0 + 0.5f - q.x, x0 + splat::kTile - 0.5f - q.x);
+        ASSERT_TRUE(may || !counts) << "needle " << i << " tile " << t << " row " << row;
+        rows += 1;
+        skipped += !may;
+      }
+    }
+  }
+  EXPECT_GT(skipped, rows / 2);
 }
 
 TEST(Splat, OneIsotropicGaussianHasTheAnalyticFootprint) {

@@ -48,9 +48,9 @@ def isa(request):
     """Each instruction-set path of the kernels this CPU can run, forced as DRAPE_ISA would."""
     if request.param not in RUNNABLE:
         pytest.skip(f"this CPU has no {request.param}")
-    drape._core.force_isa(request.param)
+    before = drape._core.force_isa(request.param)
     yield request.param
-    drape._core.force_isa(RUNNABLE[-1])
+    drape._core.force_isa(before)
 
 
 @pytest.mark.parametrize("coefficients", [1, 4, 9, 16])

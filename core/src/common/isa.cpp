@@ -20,8 +20,9 @@ Isa detect() {
 #if defined(__x86_64__)
   __builtin_cpu_init();
   if (!(__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))) return Isa::kPortable;
-  if (!(__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-        __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl")))
+  if (!(__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512cd") &&
+        __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq") &&
+        __builtin_cpu_supports("avx512vl")))
     return Isa::kAvx2;
 #if defined(__linux__)
   // Linux hands out AMX's tile state only on request; it refuses where the CPU has no AMX.
@@ -51,10 +52,12 @@ Isa cpu_isa() {
   return isa;
 }
 
-void force_isa(Isa isa) {
+Isa force_isa(Isa isa) {
   if (isa > cpu_isa())
     throw Error(std::string("this CPU cannot run the ") + isa_name(isa) + " path (it has " + isa_name(cpu_isa()) + ")");
+  const Isa before = active_isa();
   forced = int(isa);
+  return before;
 }
 
 Isa active_isa() {

@@ -5,6 +5,7 @@
 
 #include "activations.hpp"
 #include "drape/common/isa.hpp"
+#include "drape/error.hpp"
 #include "drape/dynamics/dense_kernel.hpp"
 
 #if defined(__AMX_BF16__) && defined(__AMX_TILE__) && defined(__AVX512BF16__)
@@ -122,7 +123,15 @@ void configure(int m) {
 
 }  // namespace
 
-bool available() { return active_isa() == Isa::kAmx; }  // the CPU and the OS allow it, and DRAPE_ISA does
+// The CPU and the OS allow it, and DRAPE_ISA does. Called on worker threads too, so a bad
+// DRAPE_ISA (which rollout() reports on the calling thread) reads as no AMX here.
+bool available() {
+  try {
+    return active_isa() == Isa::kAmx;
+  } catch (const Error&) {
+    return false;
+  }
+}
 
 void split(const float* x, int ldx, int rows, int in, int k_tiles, std::uint16_t* hi, std::uint16_t* lo) {
   const int k_pad = 32 * k_tiles;

@@ -1,3 +1,4 @@
+#include "drape/common/isa.hpp"
 #include "drape/dynamics/rollout.hpp"
 
 #include <immintrin.h>
@@ -149,6 +150,7 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
   const DynamicsModel& model = model_;
   const std::vector<PackedNet>& nets = nets_;
   check_inputs(model, features, feature_batch, frames, z0_in, gains);
+  active_isa();  // a bad DRAPE_ISA is an error here, on the calling thread, not a silent fallback
   if (v0_in.size() != 0 && (v0_in.rows() != z0_in.rows() || v0_in.cols() != z0_in.cols()))
     throw Error("initial velocities must have the initial states' shape");
   if (!v0_in.allFinite()) throw Error("initial velocity is not finite");

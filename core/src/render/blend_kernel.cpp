@@ -3,6 +3,7 @@
 // loops are plain and branch-free, 16 pixels a row, so that each build vectorizes them for its
 // own registers; nothing here calls a library function.
 #include "blend_kernel.hpp"
+#include "blend_span.hpp"
 
 #ifndef DRAPE_KERNEL_NS
 #error "blend_kernel.cpp is built once per instruction set, with DRAPE_KERNEL_NS set"
@@ -15,7 +16,7 @@ constexpr int kPixels = kTile * kTile;
 
 inline int clamp_int(int v, int lo, int hi) { return v < lo ? lo : v > hi ? hi : v; }
 
-// e^x for x <= 0, within 2 ulp: x = n ln 2 + r with |r| <= ln 2 / 2 (Cody-Waite), a degree-6
+// e^x for x <= 0, within 2 ulp: x = n ln 2 + r with |r| <= ln 2 / 2 (Cody-Waite), a degree-7
 // polynomial for e^r (Cephes' expf coefficients), 2^n put in the exponent bits. Below -87 the
 // result is 0 to within any alpha that counts.
 inline float exp_nonpositive(float x) {
@@ -71,13 +72,7 @@ void blend_tile(std::size_t tile, const BlendArgs& a) {
     const int row1 = clamp_int(int(__builtin_floorf(q.y + float(q.extent_y) - 0.5f)) + 1 - y0, 0, kTile);
     for (int row = row0; row < row1; ++row) {
       const float dy = s.py[row] - q.y;
-      // The row's span of the ellipse where a fragment can count: a row that misses the tile's
-      // 16 pixel centres is skipped whole (the form's roots in dx; the reach is padded, so no
-      // fragment that counts is ever skipped).
-      const float half_b = q.conic_b * dy, disc = half_b * half_b - q.conic_a * (q.conic_c * dy * dy - 2.0f * q.reach);
-      if (disc < 0.0f) continue;
-      const float root = __builtin_sqrtf(disc), lo = (-half_b - root) / q.conic_a, hi = (-half_b + root) / q.conic_a;
-      if (hi < s.px[0] - q.x || lo > s.px[kTile - 1] - q.x) continue;
+      if (!row_may_count(q, dy, s.px[0] - q.x, s.px[kTile - 1] - q.x)) continue;
       for (int k = 0; k < kTile; ++k) {
         const float dx = s.px[k] - q.x;
         power[k] = -0.5f * (q.conic_a * dx * dx + q.conic_c * dy * dy) - q.conic_b * dx * dy;

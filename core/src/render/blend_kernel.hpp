@@ -1,13 +1,11 @@
 #pragma once
 // Stage 3's inner kernel, front-to-back blending of one 16x16 tile, built once per instruction
 // set (blend_kernel.cpp with DRAPE_KERNEL_NS and that set's flags) and chosen at run time
-// (blend_kernels). Only plain data crosses this boundary: the per-ISA translation units include
+// (rasterize.cpp). Only plain data crosses this boundary, and this header includes nothing else: the per-ISA translation units include
 // no Eigen and no standard-library templates, whose out-of-line copies compiled for a wider
 // instruction set could otherwise be the ones the linker keeps for the whole library.
 #include <cstddef>
 #include <cstdint>
-
-#include "drape/common/isa.hpp"
 
 namespace drape::splat {
 
@@ -45,11 +43,5 @@ struct BlendKernels {
   }
 };
 
-namespace kernel_portable { extern const BlendKernels blend; }
-namespace kernel_avx2 { extern const BlendKernels blend; }
-namespace kernel_avx512 { extern const BlendKernels blend; }
-
-// The kernels for `isa` (or the best one built below it), and the path they were built for.
-const BlendKernels& blend_kernels(Isa isa, Isa* built = nullptr);
 
 }  // namespace drape::splat

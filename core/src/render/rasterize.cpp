@@ -2,13 +2,21 @@
 // packed one per cache line, then each tile is blended by the kernel of the instruction set in
 // use (blend_kernel.cpp, built once per set).
 #include <algorithm>
-#include <cmath>
 #include <memory>
 
 #include "blend_kernel.hpp"
+#include "blend_span.hpp"
+#include "drape/common/isa.hpp"
 #include "stages.hpp"
 
 namespace drape::splat {
+
+namespace kernel_portable { extern const BlendKernels blend; }
+namespace kernel_avx2 { extern const BlendKernels blend; }
+namespace kernel_avx512 { extern const BlendKernels blend; }
+
+// The kernels for `isa` (or the best one built below it), and the path they were built for.
+const BlendKernels& blend_kernels(Isa isa, Isa* built = nullptr);
 
 const BlendKernels& blend_kernels(Isa isa, Isa* built) {
   Isa got = Isa::kPortable;
@@ -47,8 +55,7 @@ void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& ca
     for (std::size_t i = chunk * kChunk; i < std::min(n, (chunk + 1) * kChunk); ++i)
       packed[i] = {p.x[i], p.y[i], p.conic_a[i], p.conic_b[i], p.conic_c[i], p.opacity[i], p.depth[i],
                    p.rgb[3 * i], p.rgb[3 * i + 1], p.rgb[3 * i + 2],
-                   // ln(255 opacity), padded by a part in 1,000 for the kernel's float rounding
-                   p.opacity[i] * 255.0f > 1.0f ? std::log(p.opacity[i] * 255.0f) * 1.001f + 1e-4f : 0.0f,
+                   reach_of(p.opacity[i]),
                    p.extent_y[i]};
   });
   const BlendArgs args{cam.width, cam.height, bins.tiles_x, bins.offsets.data(), bins.ids.data(), packed.get(),

@@ -12,14 +12,16 @@ enum class Isa { kPortable = 0, kAvx2 = 1, kAvx512 = 2, kAmx = 3 };
 const char* isa_name(Isa isa);
 // Throws drape::Error listing the names.
 Isa isa_from_name(const std::string& name);
-// The best path this CPU (and, for AMX's tiles, the OS) allows: AVX2 with FMA; AVX-512 F, BW, DQ
-// and VL; AMX-BF16 on top of those.
+// The best path this CPU allows: AVX2 with FMA; AVX-512 F, CD, BW, DQ and VL; AMX where, on top
+// of those, Linux grants the tile state (it refuses where the CPU has no AMX). The portable path
+// needs x86-64-v2 (SSE4.2), as the rest of any Drape build does.
 Isa cpu_isa();
 // cpu_isa(), or the path DRAPE_ISA names when it is set (read once; an unknown name or a path
 // this CPU lacks is an Error at first use).
 Isa active_isa();
-// For tests and benchmarks: use `isa` from now on; throws drape::Error when this CPU lacks it.
-void force_isa(Isa isa);
+// For tests and benchmarks, not while kernels run: use `isa` from now on and return the path
+// used before; throws drape::Error when this CPU lacks it.
+Isa force_isa(Isa isa);
 // The path a kernel built for paths up to `best` runs: the lower of the two.
 inline Isa kernel_isa(Isa best) { return active_isa() < best ? active_isa() : best; }
 // The CPU's model name, as the OS reports it ("" where it does not).
