@@ -9,9 +9,13 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
-# The rollout is bound by matrix-vector products; -march=native gives Eigen AVX-512 kernels
-# (measured in docs/benchmarks.md). Builds meant for other machines set DRAPE_ARCH=x86-64-v3.
-set(DRAPE_ARCH "native" CACHE STRING "value passed to -march (empty: compiler default)")
+# Everything but the dispatched kernels (core/CMakeLists.txt) is built for the oldest CPU Drape
+# runs on, so one build (and one add-on zip) runs on any x86-64-v2 machine and takes the best
+# kernels each CPU has at run time. DRAPE_ARCH=native is for comparisons in benchmarks only.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  set(DRAPE_ARCH_DEFAULT x86-64-v2)
+endif()
+set(DRAPE_ARCH "${DRAPE_ARCH_DEFAULT}" CACHE STRING "value passed to -march (empty: compiler default)")
 option(DRAPE_BUILD_TESTS "build the GoogleTest suite" ON)
 option(DRAPE_BUILD_BENCHMARKS "build the Google Benchmark micro-benchmarks" ON)
 

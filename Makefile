@@ -11,12 +11,13 @@ EXAMPLE := examples/drape-example.glb
 TRAINED := examples/drape-trained.glb
 AVATAR := examples/drape-avatar.glb
 APT_PACKAGES := g++ cmake make python3-dev python3-venv libeigen3-dev pybind11-dev libtinygltf-dev nlohmann-json3-dev libopenimageio-dev pkg-config \
-                libgtest-dev libgmock-dev libbenchmark-dev libopenblas-dev libembree-dev blender python3-numpy xvfb xauth
+                libgtest-dev libgmock-dev libbenchmark-dev libopenblas-dev libembree-dev blender python3-numpy xvfb xauth \
+                qemu-user g++-aarch64-linux-gnu
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 ADDON_ZIP := $(BUILD)/drape-blender.zip
 
-.PHONY: build test test-cpp test-cpp-portable test-python demo bench deps clean install-addon screenshots \
+.PHONY: build test test-cpp test-cpp-paths check-arm64 test-python demo bench deps clean install-addon screenshots \
         example-avatar avatar-evaluation
 
 deps: $(BUILD)/.apt-stamp $(VENV)/.stamp $(VENV)/bin/drape
@@ -58,19 +59,28 @@ $(EXAMPLE): python/drape/example_model.py python/drape/models/dynamics.py python
           core/src/io/avatar_file.cpp core/src/io/glb.cpp core/src/io/rig_format.cpp
 	$(VPY) -m drape example-model --out $@
 
-test: build test-cpp test-cpp-portable test-python
+test: build test-cpp test-cpp-paths check-arm64 test-python
 
 test-cpp:
 	cd $(BUILD) && ctest --output-on-failure -j$(JOBS)
 
-# The C++ tests again on a build for any x86-64 with AVX2 (no AVX-512, no AMX): the kernels'
-# portable paths, which builds for other machines use.
-PORTABLE := $(BUILD)/portable
-test-cpp-portable: deps
-	cmake -S . -B $(PORTABLE) -DCMAKE_BUILD_TYPE=Release -DPython_EXECUTABLE=$(CURDIR)/$(VPY) -DDRAPE_ARCH=x86-64-v3 \
-	  -DDRAPE_BUILD_BENCHMARKS=OFF -DDRAPE_MODULE_DIR=$(CURDIR)/$(PORTABLE)/module > $(PORTABLE).log || { cat $(PORTABLE).log; exit 1; }
-	cmake --build $(PORTABLE) -j$(JOBS) --target drape_tests
-	$(PORTABLE)/tests/cpp/drape_tests --gtest_brief=1
+# The C++ tests again with each lower instruction-set path this CPU has forced for the whole run
+# (the parity tests also force every path themselves). The build itself targets x86-64-v2 and
+# picks its kernels at run time; tests/python/test_cpu_emulation.py runs its zip on emulated
+# older CPUs.
+test-cpp-paths: build
+	@for isa in $$($(VPY) -c 'from drape import _core; print(*_core.system()["cpu_paths"][:-1])'); do \
+	  echo "C++ tests with DRAPE_ISA=$$isa"; DRAPE_ISA=$$isa $(BUILD)/tests/cpp/drape_tests --gtest_brief=1 || exit 1; done
+
+# The core compiles for arm64 (its kernels' portable path there is NEON-wide): every source but
+# the x86-only AMX kernel, with Debian's cross compiler and this machine's library headers. A
+# compile check: arm64 libraries to link against are not installed here.
+ARM64_FLAGS := -std=c++20 -O2 -Wall -Wextra -Werror -Wno-maybe-uninitialized -Icore/include -Icore/src \
+               -I/usr/include/eigen3 -idirafter /usr/include -idirafter /usr/include/x86_64-linux-gnu \
+               -DDRAPE_VERSION='"check"' -DDRAPE_BUILD_ARCH='""' -DDRAPE_KERNEL_NS=kernel_portable
+check-arm64: deps
+	@ls core/src/*/*.cpp | grep -v dense_amx | xargs -P $(JOBS) -I{} aarch64-linux-gnu-g++ $(ARM64_FLAGS) -c -o /dev/null {}
+	@echo "the core compiles for arm64"
 
 test-python:
 	$(VPY) -m pytest -q tests/python

@@ -15,6 +15,9 @@ void bind_system(py::module_& m) {
         py::dict d;
         d["cpu"] = cpu_model();
         d["cpu_path"] = isa_name(cpu_isa());
+        py::list paths;  // every path this CPU can run, lowest first
+        for (int k = 0; k <= int(cpu_isa()); ++k) paths.append(isa_name(Isa(k)));
+        d["cpu_paths"] = paths;
         d["active_path"] = isa_name(active_isa());
         d["build_arch"] = DRAPE_BUILD_ARCH;
         py::dict kernels;
@@ -23,7 +26,7 @@ void bind_system(py::module_& m) {
         d["kernels"] = kernels;
         return d;
       },
-      "The CPU, the best instruction-set path it allows, the one in use (DRAPE_ISA can lower it) and "
+      "The CPU, the best instruction-set path it allows (and every one it can run), the one in use (DRAPE_ISA can lower it) and "
       "the path each kernel takes.");
   m.def("force_isa", [](const std::string& name) { return std::string(isa_name(force_isa(isa_from_name(name)))); },
         py::arg("path"),

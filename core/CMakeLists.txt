@@ -9,7 +9,6 @@ add_library(drape_core STATIC
   src/dynamics/latent_space.cpp
   src/dynamics/force_net.cpp
   src/dynamics/dense_kernel.cpp
-  src/dynamics/dense_amx.cpp
   src/dynamics/rollout.cpp
   src/avatar/uv_anchors.cpp
   src/avatar/skinning.cpp
@@ -39,7 +38,8 @@ add_library(drape_core STATIC
 # Kernels built once per instruction set and chosen at run time (drape/common/isa.hpp): each an
 # object library of its own, so none of the core's flags (DRAPE_ARCH) reach it. Without
 # -fno-trapping-math GCC leaves their masked loops scalar. The AVX-512 build's rows of 16 floats
-# are one vector (GCC prefers 256-bit ones unless told).
+# are one vector (GCC prefers 256-bit ones unless told). tests/cpp/check_kernel_objects.py
+# holds them to defining nothing outside their own namespace.
 set(DRAPE_KERNEL_ISAS portable)
 set(DRAPE_KERNEL_FLAGS_portable "")
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
@@ -49,16 +49,27 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   set(DRAPE_KERNEL_FLAGS_avx512 -march=x86-64-v4 -mprefer-vector-width=512)
 endif()
 foreach(isa IN LISTS DRAPE_KERNEL_ISAS)
-  add_library(drape_kernels_${isa} OBJECT src/render/blend_kernel.cpp)
+  add_library(drape_kernels_${isa} OBJECT src/render/blend_kernel.cpp src/dynamics/dense_panels.cpp)
   target_include_directories(drape_kernels_${isa} PRIVATE include)
   target_compile_definitions(drape_kernels_${isa} PRIVATE DRAPE_KERNEL_NS=kernel_${isa})
-  target_compile_options(drape_kernels_${isa} PRIVATE ${DRAPE_KERNEL_FLAGS_${isa}} -fno-trapping-math -Wall -Wextra)
+  target_compile_options(drape_kernels_${isa} PRIVATE ${DRAPE_KERNEL_FLAGS_${isa}} -fno-trapping-math -Wall -Wextra
+                         -Wno-maybe-uninitialized)  # GCC 12: false reports inside its AVX-512 headers
   set_target_properties(drape_kernels_${isa} PROPERTIES POSITION_INDEPENDENT_CODE ON)
   target_sources(drape_core PRIVATE $<TARGET_OBJECTS:drape_kernels_${isa}>)
 endforeach()
+# The dense layers' AMX tiles (with AVX-512 around them), built on every x86-64.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  add_library(drape_kernels_amx OBJECT src/dynamics/dense_amx.cpp)
+  target_include_directories(drape_kernels_amx PRIVATE include)
+  target_compile_definitions(drape_kernels_amx PRIVATE DRAPE_KERNEL_NS=kernel_amx)
+  target_compile_options(drape_kernels_amx PRIVATE -march=x86-64-v4 -mavx512bf16 -mamx-tile -mamx-bf16
+                         -mprefer-vector-width=512 -fno-trapping-math -Wall -Wextra -Wno-maybe-uninitialized)
+  set_target_properties(drape_kernels_amx PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  target_sources(drape_core PRIVATE $<TARGET_OBJECTS:drape_kernels_amx>)
+  list(APPEND DRAPE_KERNEL_ISAS amx)
   target_compile_definitions(drape_core PRIVATE DRAPE_X86_KERNELS)
 endif()
+set(DRAPE_KERNEL_ISAS ${DRAPE_KERNEL_ISAS} PARENT_SCOPE)
 target_include_directories(drape_core PUBLIC include)
 # The decoder's matrix products run on Debian's OpenBLAS, which is built for every x86-64 and picks
 # its kernels for the CPU at run time; linked statically, so the add-on's module carries it.
@@ -72,7 +83,8 @@ find_package(embree 3 REQUIRED)
 target_link_libraries(drape_core PRIVATE embree)
 target_link_libraries(drape_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json
                       PkgConfig::OpenImageIO)
-# GCC 12 reports false maybe-uninitialized warnings inside its AVX-512 headers (through Eigen).
+# GCC 12 reports false maybe-uninitialized warnings inside its AVX-512 headers (through Eigen, in
+# DRAPE_ARCH=native builds on such machines).
 target_compile_options(drape_core PRIVATE -Wall -Wextra -Wpedantic -Wno-maybe-uninitialized)
 if(DRAPE_ARCH)
   target_compile_options(drape_core PUBLIC -march=${DRAPE_ARCH})

@@ -24,3 +24,10 @@ target_link_libraries(drape_tests PRIVATE nlohmann_json::nlohmann_json PkgConfig
 target_compile_definitions(drape_tests PRIVATE DRAPE_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 include(GoogleTest)
 gtest_discover_tests(drape_tests)
+# The per-instruction-set kernel objects share no code with the rest of the library.
+set(DRAPE_KERNEL_OBJECTS)
+foreach(isa IN LISTS DRAPE_KERNEL_ISAS)
+  list(APPEND DRAPE_KERNEL_OBJECTS "${isa}=$<JOIN:$<TARGET_OBJECTS:drape_kernels_${isa}>,$<COMMA>${isa}=>")
+endforeach()
+add_test(NAME KernelObjects.DefineNothingOutsideTheirNamespace
+         COMMAND ${Python_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_kernel_objects.py ${CMAKE_NM} ${DRAPE_KERNEL_OBJECTS})

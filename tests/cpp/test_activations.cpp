@@ -3,7 +3,10 @@
 #include <cmath>
 #include <vector>
 
-#include "dynamics/activations.hpp"
+#include "drape/error.hpp"
+
+#include "drape/dynamics/dense_kernel.hpp"
+#include "isa_paths.hpp"
 
 namespace {
 
@@ -16,22 +19,35 @@ std::vector<float> points(float lo, float hi, int n) {
   return x;
 }
 
+using drape::Activation;
+
 TEST(Activations, GeluMatchesTheErfFormulaInDoublePrecision) {
-  std::vector<float> x = points(-12.0f, 12.0f, 4001), y = x;
-  drape::activation::gelu(y.data(), y.size());
-  for (std::size_t i = 0; i < x.size(); ++i) {
-    const double exact = 0.5 * x[i] * (1.0 + std::erf(double(x[i]) / std::sqrt(2.0)));
-    ASSERT_NEAR(y[i], exact, 1e-6 * std::max(1.0, std::abs(exact)) + 1e-37) << x[i];
-  }
+  drape::test::for_each_isa([](drape::Isa) {
+    std::vector<float> x = points(-12.0f, 12.0f, 4001), y = x;
+    drape::activate(Activation::kGelu, y.data(), y.size());
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      const double exact = 0.5 * x[i] * (1.0 + std::erf(double(x[i]) / std::sqrt(2.0)));
+      ASSERT_NEAR(y[i], exact, 1e-6 * std::max(1.0, std::abs(exact)) + 1e-37) << x[i];
+    }
+  });
 }
 
 TEST(Activations, SoftplusMatchesLog1pExpInDoublePrecision) {
-  std::vector<float> x = points(-60.0f, 60.0f, 4001), y = x;
-  drape::activation::softplus(y.data(), y.size());
-  for (std::size_t i = 0; i < x.size(); ++i) {
-    const double exact = x[i] > 20.0f ? double(x[i]) : std::log1p(std::exp(double(x[i])));
-    ASSERT_NEAR(y[i], exact, 1e-6 * exact) << x[i];  // relative: masses near zero must stay precise
-  }
+  drape::test::for_each_isa([](drape::Isa) {
+    std::vector<float> x = points(-60.0f, 60.0f, 4001), y = x;
+    drape::activate(Activation::kSoftplus, y.data(), y.size());
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      const double exact = x[i] > 20.0f ? double(x[i]) : std::log1p(std::exp(double(x[i])));
+      ASSERT_NEAR(y[i], exact, 1e-6 * exact) << x[i];  // relative: masses near zero must stay precise
+    }
+  });
+}
+
+TEST(Activations, NoneLeavesTheValuesAndOddLengthsAreRefused) {
+  std::vector<float> x = points(-3.0f, 3.0f, 41), y = x;
+  drape::activate(Activation::kNone, y.data(), y.size());
+  EXPECT_EQ(x, y);
+  EXPECT_THROW(drape::activate(Activation::kGelu, y.data(), 15), drape::Error);
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include "drape/dynamics/dense_kernel.hpp"
 #include "drape/dynamics/rollout.hpp"
 #include "drape/error.hpp"
+#include "isa_paths.hpp"
 
 using namespace drape;
 
@@ -147,59 +148,65 @@ TEST(Rollout, GainSemantics) {
 }
 
 TEST(Rollout, BatchesAndThreadsGiveTheSameNumbers) {
-  const DynamicsModel m = small_model(20, false);
-  const int T = 150, K = 6;
-  const MatrixRM z0 = random_matrix(K, 20, 1.0f);
-  const MatrixRM f = random_features(T);
-  const RolloutResult batched = rollout(m, f, 1, T, z0, Gains{1.3, 0.7, 1.1}, 2);
-  for (int threads : {1, 3, 4}) {
-    const RolloutResult again = rollout(m, f, 1, T, z0, Gains{1.3, 0.7, 1.1}, threads);
-    EXPECT_EQ(again.z, batched.z) << threads;
-  }
-  for (int k = 0; k < K; ++k) {
-    const RolloutResult single = rollout(m, f, 1, T, z0.row(k), Gains{1.3, 0.7, 1.1}, 1);
-    EXPECT_EQ(single.z, batched.z.middleRows(Eigen::Index(k) * T, T)) << k;
-  }
-  // K sequences, one per initial state.
-  MatrixRM many(Eigen::Index(K) * T, 96);
-  for (int k = 0; k < K; ++k) many.middleRows(Eigen::Index(k) * T, T) = random_features(T);
-  const RolloutResult per_seq = rollout(m, many, K, T, z0, Gains{});
-  for (int k = 0; k < K; ++k) {
-    const RolloutResult single = rollout(m, many.middleRows(Eigen::Index(k) * T, T), 1, T, z0.row(k), Gains{});
-    EXPECT_EQ(single.z, per_seq.z.middleRows(Eigen::Index(k) * T, T)) << k;
-  }
+  test::for_each_isa([&](Isa) {
+    const DynamicsModel m = small_model(20, false);
+    const int T = 150, K = 6;
+    const MatrixRM z0 = random_matrix(K, 20, 1.0f);
+    const MatrixRM f = random_features(T);
+    const RolloutResult batched = rollout(m, f, 1, T, z0, Gains{1.3, 0.7, 1.1}, 2);
+    for (int threads : {1, 3, 4}) {
+      const RolloutResult again = rollout(m, f, 1, T, z0, Gains{1.3, 0.7, 1.1}, threads);
+      EXPECT_EQ(again.z, batched.z) << threads;
+    }
+    for (int k = 0; k < K; ++k) {
+      const RolloutResult single = rollout(m, f, 1, T, z0.row(k), Gains{1.3, 0.7, 1.1}, 1);
+      EXPECT_EQ(single.z, batched.z.middleRows(Eigen::Index(k) * T, T)) << k;
+    }
+    // K sequences, one per initial state.
+    MatrixRM many(Eigen::Index(K) * T, 96);
+    for (int k = 0; k < K; ++k) many.middleRows(Eigen::Index(k) * T, T) = random_features(T);
+    const RolloutResult per_seq = rollout(m, many, K, T, z0, Gains{});
+    for (int k = 0; k < K; ++k) {
+      const RolloutResult single = rollout(m, many.middleRows(Eigen::Index(k) * T, T), 1, T, z0.row(k), Gains{});
+      EXPECT_EQ(single.z, per_seq.z.middleRows(Eigen::Index(k) * T, T)) << k;
+    }
+  });
 }
 
 TEST(Rollout, ASequenceIgnoresTheOthersInItsBatch) {
-  // 68 frames: the last chunk of the first layer's pose part has 3 frames, fewer than the 8 rows
-  // at which the AMX kernel takes over, while the whole batch's would have 18.
-  const DynamicsModel m = small_model(16, false);
-  const int T = 68, K = 6;
-  MatrixRM many(Eigen::Index(K) * T, 96);
-  for (int k = 0; k < K; ++k) many.middleRows(Eigen::Index(k) * T, T) = random_features(T);
-  const MatrixRM z0 = random_matrix(K, 16, 1.0f);
-  const RolloutResult all = rollout(m, many, K, T, z0, Gains{});
-  for (int k = 0; k < K; ++k)
-    EXPECT_EQ(rollout(m, many.middleRows(Eigen::Index(k) * T, T), 1, T, z0.row(k), Gains{}).z,
-              all.z.middleRows(Eigen::Index(k) * T, T)) << k;
+  test::for_each_isa([&](Isa) {
+    // 68 frames: the last chunk of the first layer's pose part has 3 frames, fewer than the 8 rows
+    // at which the AMX kernel takes over, while the whole batch's would have 18.
+    const DynamicsModel m = small_model(16, false);
+    const int T = 68, K = 6;
+    MatrixRM many(Eigen::Index(K) * T, 96);
+    for (int k = 0; k < K; ++k) many.middleRows(Eigen::Index(k) * T, T) = random_features(T);
+    const MatrixRM z0 = random_matrix(K, 16, 1.0f);
+    const RolloutResult all = rollout(m, many, K, T, z0, Gains{});
+    for (int k = 0; k < K; ++k)
+      EXPECT_EQ(rollout(m, many.middleRows(Eigen::Index(k) * T, T), 1, T, z0.row(k), Gains{}).z,
+                all.z.middleRows(Eigen::Index(k) * T, T)) << k;
+  });
 }
 
 TEST(Rollout, ResumingFromAStateContinuesTheRollout) {
-  const DynamicsModel m = small_model(12, false);
-  const DynamicsEngine engine(m);
-  const int T = 90;
-  const MatrixRM f = random_features(T), z0 = random_matrix(1, 12, 1.0f);
-  const RolloutResult full = engine.rollout(f, 1, T, z0, Gains{1.5, 0.5, 2.0});
-  // The resumed rollout starts at frame `split` with the full rollout's state there; its
-  // features are the full sequence's from that frame on (row 0 is never read). Its chunks of
-  // frames end elsewhere: at split 20 its last has 5 frames where the full rollout's has 25.
-  for (int split : {20, 37}) {
-    const RolloutResult tail = engine.rollout(f.bottomRows(T - split), 1, T - split, full.z.row(split),
-                                              Gains{1.5, 0.5, 2.0}, 2, full.v.row(split));
-    EXPECT_EQ(tail.z, full.z.bottomRows(T - split)) << split;
-    EXPECT_EQ(tail.v, full.v.bottomRows(T - split)) << split;
-  }
-  EXPECT_THROW(engine.rollout(f, 1, T, z0, Gains{}, 2, random_matrix(2, 12, 1.0f)), Error);
+  test::for_each_isa([&](Isa) {
+    const DynamicsModel m = small_model(12, false);
+    const DynamicsEngine engine(m);
+    const int T = 90;
+    const MatrixRM f = random_features(T), z0 = random_matrix(1, 12, 1.0f);
+    const RolloutResult full = engine.rollout(f, 1, T, z0, Gains{1.5, 0.5, 2.0});
+    // The resumed rollout starts at frame `split` with the full rollout's state there; its
+    // features are the full sequence's from that frame on (row 0 is never read). Its chunks of
+    // frames end elsewhere: at split 20 its last has 5 frames where the full rollout's has 25.
+    for (int split : {20, 37}) {
+      const RolloutResult tail = engine.rollout(f.bottomRows(T - split), 1, T - split, full.z.row(split),
+                                                Gains{1.5, 0.5, 2.0}, 2, full.v.row(split));
+      EXPECT_EQ(tail.z, full.z.bottomRows(T - split)) << split;
+      EXPECT_EQ(tail.v, full.v.bottomRows(T - split)) << split;
+    }
+    EXPECT_THROW(engine.rollout(f, 1, T, z0, Gains{}, 2, random_matrix(2, 12, 1.0f)), Error);
+  });
 }
 
 TEST(Rollout, AnEngineGivesTheSameNumbersEveryTime) {
@@ -276,66 +283,96 @@ double relative_dense_error(const PackedDense& layer, const MatrixRM& w, int row
 }
 
 TEST(DenseKernel, StaysWithinItsPrecisionForAnyWeights) {
-  // Arbitrary fp32 weights are used as two bf16 parts (about 16 significant bits); 8 rows or
-  // more may run on AMX tiles, which split the inputs the same way.
-  const MatrixRM w = random_matrix(128, 257, 1.0f);
-  const PackedDense layer(w, 0, 257, Eigen::VectorXf::Zero(128));
-  EXPECT_FALSE(layer.exact_bf16());
-  EXPECT_EQ(layer.weight_bytes(), 2 * sizeof(std::uint16_t) * 128 * 288);  // inputs padded to whole tiles
-  for (int rows : {1, 3, 8, 16, 19}) EXPECT_LT(relative_dense_error(layer, w, rows), 2e-5) << rows;
+  test::for_each_isa([&](Isa) {
+    // Arbitrary fp32 weights are used as two bf16 parts (about 16 significant bits); 8 rows or
+    // more may run on AMX tiles, which split the inputs the same way.
+    const MatrixRM w = random_matrix(128, 257, 1.0f);
+    const PackedDense layer(w, 0, 257, Eigen::VectorXf::Zero(128));
+    EXPECT_FALSE(layer.exact_bf16());
+    EXPECT_EQ(layer.weight_bytes(), 2 * sizeof(std::uint16_t) * 128 * 288);  // inputs padded to whole tiles
+    for (int rows : {1, 3, 8, 16, 19}) EXPECT_LT(relative_dense_error(layer, w, rows), 2e-5) << rows;
+  });
 }
 
 TEST(DenseKernel, KeepsTheLargestWeightsFinite) {
-  // FLT_MAX rounds to infinity in bf16; the packing must not turn it into inf - inf.
-  MatrixRM w(1, 3);
-  w << std::numeric_limits<float>::max(), -std::numeric_limits<float>::max(), 1.0f;
-  const PackedDense layer(w, 0, 3, Eigen::VectorXf::Zero(1));
-  const float x[3] = {0.5f, 0.25f, 1.0f};
-  float y[16];
-  layer.apply(x, 3, 1, y, 16);
-  EXPECT_NEAR(y[0], 0.25 * double(std::numeric_limits<float>::max()), 1e-5 * double(std::numeric_limits<float>::max()));
+  test::for_each_isa([&](Isa) {
+    // FLT_MAX rounds to infinity in bf16; the packing must not turn it into inf - inf.
+    MatrixRM w(1, 3);
+    w << std::numeric_limits<float>::max(), -std::numeric_limits<float>::max(), 1.0f;
+    const PackedDense layer(w, 0, 3, Eigen::VectorXf::Zero(1));
+    const float x[3] = {0.5f, 0.25f, 1.0f};
+    float y[16];
+    layer.apply(x, 3, 1, y, 16);
+    EXPECT_NEAR(y[0], 0.25 * double(std::numeric_limits<float>::max()), 1e-5 * double(std::numeric_limits<float>::max()));
+  });
 }
 
 TEST(DenseKernel, UsesBf16WeightsExactlyAtHalfTheBytes) {
-  const MatrixRM w = rounded_to_bf16(random_matrix(128, 257, 1.0f));
-  const PackedDense layer(w, 0, 257, Eigen::VectorXf::Zero(128));
-  EXPECT_TRUE(layer.exact_bf16());
-  EXPECT_EQ(layer.weight_bytes(), sizeof(std::uint16_t) * 128 * 288);
-  // Under 8 rows the products are fp32 products of the exact weights: only fp32 rounding.
-  for (int rows : {1, 2, 5, 7}) EXPECT_LT(relative_dense_error(layer, w, rows), 1e-6) << rows;
-  for (int rows : {8, 16, 19}) EXPECT_LT(relative_dense_error(layer, w, rows), 2e-5) << rows;
+  test::for_each_isa([&](Isa) {
+    const MatrixRM w = rounded_to_bf16(random_matrix(128, 257, 1.0f));
+    const PackedDense layer(w, 0, 257, Eigen::VectorXf::Zero(128));
+    EXPECT_TRUE(layer.exact_bf16());
+    EXPECT_EQ(layer.weight_bytes(), sizeof(std::uint16_t) * 128 * 288);
+    // Under 8 rows the products are fp32 products of the exact weights: only fp32 rounding.
+    for (int rows : {1, 2, 5, 7}) EXPECT_LT(relative_dense_error(layer, w, rows), 1e-6) << rows;
+    for (int rows : {8, 16, 19}) EXPECT_LT(relative_dense_error(layer, w, rows), 2e-5) << rows;
+  });
 }
 
 TEST(DenseKernel, ChainsLayersThroughTheirActivations) {
-  // Two layers fed one into the other in the form the second reads (bf16 parts on AMX), the
-  // first with GELU, the second with softplus: against double
-  // precision. 40 outputs make a last block of 16 columns, so the second layer's padding inputs
-  // must come out zero (not merely finite: padding weights are zero, but 0 x inf is not), even
-  // where a wider layer wrote infinities before (on AMX, from 8 rows; fp32 rows are zeroed when
-  // held); the second layer starts from given rows rather than its bias.
-  const MatrixRM w1 = random_matrix(40, 37, 0.3f), w2 = random_matrix(24, 40, 0.3f);
-  const Eigen::VectorXf b1 = random_matrix(40, 1, 0.1f);
-  const PackedDense first(w1, 0, 37, b1), second(w2, 0, 40, Eigen::VectorXf());
-  const PackedDense wider(random_matrix(64, 37, 0.3f), 0, 37,
-                          Eigen::VectorXf::Constant(64, std::numeric_limits<float>::infinity()));
-  for (int rows : {3, 8, 16, 19}) {
-    const MatrixRM x = random_matrix(rows, 37, 1.0f), start = random_matrix(rows, second.padded_out(), 0.5f);
-    DenseInput in, hidden;
-    in.prepare(x.data(), 37, rows, 37);
-    hidden.hold(rows, wider.out());
-    wider.apply(in, wider.bias(), 0, Activation::kNone, hidden);
-    hidden.hold(rows, first.out());
-    first.apply(in, first.bias(), 0, Activation::kGelu, hidden);
-    std::vector<float> y(std::size_t(rows) * second.padded_out());
-    second.apply(hidden, start.data(), second.padded_out(), Activation::kSoftplus, y.data(), second.padded_out());
-    amx_release();
-    Eigen::MatrixXd h = (x.cast<double>() * w1.cast<double>().transpose()).rowwise() + b1.cast<double>().transpose();
-    h = h.unaryExpr([](double v) { return 0.5 * v * (1 + std::erf(v / std::sqrt(2.0))); });
-    const Eigen::MatrixXd pre = h * w2.cast<double>().transpose() + start.cast<double>().leftCols(24);
-    for (int r = 0; r < rows; ++r)
-      for (int o = 0; o < 24; ++o)
-        ASSERT_NEAR(y[std::size_t(r) * second.padded_out() + o], std::log1p(std::exp(pre(r, o))), 1e-4)
-            << rows << " " << r << " " << o;
+  test::for_each_isa([&](Isa) {
+    // Two layers fed one into the other in the form the second reads (bf16 parts on AMX), the
+    // first with GELU, the second with softplus: against double
+    // precision. 40 outputs make a last block of 16 columns, so the second layer's padding inputs
+    // must come out zero (not merely finite: padding weights are zero, but 0 x inf is not), even
+    // where a wider layer wrote infinities before (on AMX, from 8 rows; fp32 rows are zeroed when
+    // held); the second layer starts from given rows rather than its bias.
+    const MatrixRM w1 = random_matrix(40, 37, 0.3f), w2 = random_matrix(24, 40, 0.3f);
+    const Eigen::VectorXf b1 = random_matrix(40, 1, 0.1f);
+    const PackedDense first(w1, 0, 37, b1), second(w2, 0, 40, Eigen::VectorXf());
+    const PackedDense wider(random_matrix(64, 37, 0.3f), 0, 37,
+                            Eigen::VectorXf::Constant(64, std::numeric_limits<float>::infinity()));
+    for (int rows : {3, 8, 16, 19}) {
+      const MatrixRM x = random_matrix(rows, 37, 1.0f), start = random_matrix(rows, second.padded_out(), 0.5f);
+      DenseInput in, hidden;
+      in.prepare(x.data(), 37, rows, 37);
+      hidden.hold(rows, wider.out());
+      wider.apply(in, wider.bias(), 0, Activation::kNone, hidden);
+      hidden.hold(rows, first.out());
+      first.apply(in, first.bias(), 0, Activation::kGelu, hidden);
+      std::vector<float> y(std::size_t(rows) * second.padded_out());
+      second.apply(hidden, start.data(), second.padded_out(), Activation::kSoftplus, y.data(), second.padded_out());
+      amx_release();
+      Eigen::MatrixXd h = (x.cast<double>() * w1.cast<double>().transpose()).rowwise() + b1.cast<double>().transpose();
+      h = h.unaryExpr([](double v) { return 0.5 * v * (1 + std::erf(v / std::sqrt(2.0))); });
+      const Eigen::MatrixXd pre = h * w2.cast<double>().transpose() + start.cast<double>().leftCols(24);
+      for (int r = 0; r < rows; ++r)
+        for (int o = 0; o < 24; ++o)
+          ASSERT_NEAR(y[std::size_t(r) * second.padded_out() + o], std::log1p(std::exp(pre(r, o))), 1e-4)
+              << rows << " " << r << " " << o;
+    }
+  });
+}
+
+// Every path's rollout within the kernels' precision of the portable one, on bf16 weights (as
+// Drape's trainer leaves them) and on arbitrary ones, at one row and at 16 (where AMX takes over).
+TEST(DenseKernel, EveryInstructionSetPathRollsOutAlike) {
+  DynamicsModel m = small_model(24, false);
+  for (bool bf16 : {false, true}) {
+    if (bf16)
+      for (ForceNet& net : m.nets)
+        for (Dense& d : net.layers) d.weight = rounded_to_bf16(d.weight);
+    const DynamicsEngine engine(m);
+    const MatrixRM f = random_features(120), z0 = random_matrix(16, 24, 1.0f);
+    std::vector<RolloutResult> results;
+    test::for_each_isa([&](Isa isa) {
+      EXPECT_NE(dense_layers_path().find(isa_name(std::min(isa, Isa::kAvx512))), std::string::npos) << dense_layers_path();
+      results.push_back(engine.rollout(f, 1, 120, z0, Gains{1.2, 0.8, 1.1}));
+      const RolloutResult one = engine.rollout(f, 1, 120, z0.row(3), Gains{1.2, 0.8, 1.1});
+      const double scale = results[0].z.cwiseAbs().maxCoeff();
+      EXPECT_LT((results.back().z - results[0].z).cwiseAbs().maxCoeff(), 1e-4 * scale) << bf16;
+      EXPECT_LT((one.z - results[0].z.middleRows(3 * 120, 120)).cwiseAbs().maxCoeff(), 1e-4 * scale) << bf16;
+    });
   }
 }
 
@@ -359,18 +396,20 @@ TEST(DenseKernel, EngineReportsItsWeights) {
 }
 
 TEST(DenseKernel, MatchesEigenForAnyShape) {
-  for (int in : {1, 7, 96, 257})
-    for (int out : {1, 15, 16, 17, 70, 128})
-      for (int rows : {1, 2, 3, 4, 5, 9, 16}) {
-        const MatrixRM w = random_matrix(out, in + 3, 1.0f);
-        const Eigen::VectorXf b = random_matrix(out, 1, 1.0f);
-        const PackedDense layer(w, 3, in, b);
-        const MatrixRM x = random_matrix(rows, in, 1.0f);
-        std::vector<float> y(std::size_t(rows) * layer.padded_out());
-        layer.apply(x.data(), in, rows, y.data(), layer.padded_out());
-        const MatrixRM expected = (x * w.rightCols(in).transpose()).rowwise() + b.transpose();
-        for (int r = 0; r < rows; ++r)
-          for (int o = 0; o < out; ++o)
-            ASSERT_NEAR(y[std::size_t(r) * layer.padded_out() + o], expected(r, o), 1e-4 * std::sqrt(in)) << in << " " << out << " " << rows;
-      }
+  test::for_each_isa([&](Isa) {
+    for (int in : {1, 7, 96, 257})
+      for (int out : {1, 15, 16, 17, 70, 128})
+        for (int rows : {1, 2, 3, 4, 5, 9, 16}) {
+          const MatrixRM w = random_matrix(out, in + 3, 1.0f);
+          const Eigen::VectorXf b = random_matrix(out, 1, 1.0f);
+          const PackedDense layer(w, 3, in, b);
+          const MatrixRM x = random_matrix(rows, in, 1.0f);
+          std::vector<float> y(std::size_t(rows) * layer.padded_out());
+          layer.apply(x.data(), in, rows, y.data(), layer.padded_out());
+          const MatrixRM expected = (x * w.rightCols(in).transpose()).rowwise() + b.transpose();
+          for (int r = 0; r < rows; ++r)
+            for (int o = 0; o < out; ++o)
+              ASSERT_NEAR(y[std::size_t(r) * layer.padded_out() + o], expected(r, o), 1e-4 * std::sqrt(in)) << in << " " << out << " " << rows;
+        }
+  });
 }

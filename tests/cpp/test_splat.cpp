@@ -8,6 +8,7 @@
 #include <random>
 
 #include "drape/common/isa.hpp"
+#include "isa_paths.hpp"
 #include "drape/error.hpp"
 #include "drape/render/splat.hpp"
 #include "render/blend_span.hpp"
@@ -167,18 +168,13 @@ TEST(Splat, EveryInstructionSetPathMatchesTheReferenceAndTheOthers) {
   for (std::size_t i = 0; i < occluded.occluder_depth.size(); i += 3) occluded.occluder_depth[i] = 4.0f;
   const RenderImage ref = reference(g, c, o), ref_occluded = reference(g, c, occluded);
   std::vector<RenderImage> images;
-  const Isa before = active_isa();
-  for (int k = 0; k <= int(cpu_isa()); ++k) {
-    const Isa isa = Isa(k);
-    SCOPED_TRACE(isa_name(isa));
-    force_isa(isa);
+  test::for_each_isa([&](Isa isa) {
     EXPECT_EQ(std::string(blend_path()), isa_name(std::min(isa, Isa::kAvx512)));  // AMX blends with AVX-512
     images.push_back(render_gaussians(g, c, o));
     expect_images_near(images.back(), ref, 1e-4f);
     expect_images_near(render_gaussians(g, c, occluded), ref_occluded, 1e-4f);
     if (images.size() > 1) expect_images_near(images.back(), images.front(), 1e-5f);
-  }
-  force_isa(before);
+  });
   EXPECT_THROW(isa_from_name("sse9"), Error);
   if (cpu_isa() < Isa::kAmx) EXPECT_THROW(force_isa(Isa::kAmx), Error);
 }

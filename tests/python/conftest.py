@@ -33,5 +33,20 @@ def default_bvh(tmp_path) -> Path:
     return path
 
 
+PATHS = ["portable", "avx2", "avx512", "amx"]
+
+
+@pytest.fixture(params=PATHS)
+def isa(request):
+    """Each instruction-set path of the core's kernels that this CPU can run, forced as DRAPE_ISA
+    would force it (the others are skipped, and say so)."""
+    import drape
+    if request.param not in drape._core.system()["cpu_paths"]:
+        pytest.skip(f"this CPU has no {request.param}")
+    before = drape._core.force_isa(request.param)
+    yield request.param
+    drape._core.force_isa(before)
+
+
 def pytest_report_header(config):
     return f"shared data: {SHARED} ({len(MOCAP)} clips, {len(RIGS)} rigs)"

@@ -102,7 +102,14 @@ def test_bench_prints_json():
     assert r.returncode == 0, r.stderr
     result = json.loads(r.stdout)
     assert result["cpp"]["batch_1"]["steps_per_s"] > 0
-    assert result["ratio"]["batch_16"]["cpp_over_best_pytorch"] > 0
+    ran = result["system"]["cpu_paths"]  # every path this CPU has, timed
+    assert ran[0] == "portable" and ran[-1] == result["system"]["cpu_path"]
+    assert sorted(result["cpp_by_path"]) == sorted(ran) and sorted(result["ratio"]) == sorted(ran)
+    assert all(r["batch_16"]["cpp_over_best_pytorch"] > 0 for r in result["ratio"].values())
+    hw = result["hardware"]
+    assert hw["gemm_peak_gflops"] > 0 and hw["read_gb_per_s_one_core"] > 0
+    assert hw["step_flops_per_row"] == 2 * 4 * (353 * 256 + 3 * 256 * 256 + 256 * 128)
+    assert result["system"]["active_path"] == result["cpp"]["batch_1"]["path"]
 
 
 def test_bench_decoder_prints_json():

@@ -50,7 +50,8 @@ def test_core_matches_pytorch_on_each_cmu_clip(example, reference, clip):
 
 
 @pytest.mark.parametrize("batch", [5, 16])  # 16 rows may run on AMX tiles
-def test_batched_core_matches_pytorch(example, reference, batch):
+def test_batched_core_matches_pytorch(example, reference, batch, isa):
+    assert isa in drape._core.system()["kernels"]["dense layers (dynamics)"]
     features = looped_features(example, MOCAP[0], STEPS + 1)
     z0 = np.random.default_rng(0).standard_normal((batch, 128)).astype(np.float32)
     core = example.dynamics.rollout(features=features, init=z0)
@@ -99,7 +100,7 @@ def test_rounding_changes_only_the_weights_and_little():
     assert model.to_core().bf16_weights
 
 
-def test_weights_that_are_not_bfloat16_values_match_pytorch_too(example, reference):
+def test_weights_that_are_not_bfloat16_values_match_pytorch_too(example, reference, isa):
     """Arbitrary float32 weights (from other tools) take the core's two-part path."""
     torch.manual_seed(5)
     model = LatentDynamics().init_at_rest().eval()

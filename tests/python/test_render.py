@@ -39,20 +39,6 @@ def _settings(s, cam):
     return s
 
 
-PATHS = ["portable", "avx2", "avx512", "amx"]
-RUNNABLE = PATHS[:PATHS.index(drape._core.system()["cpu_path"]) + 1]
-
-
-@pytest.fixture(params=PATHS)
-def isa(request):
-    """Each instruction-set path of the kernels this CPU can run, forced as DRAPE_ISA would."""
-    if request.param not in RUNNABLE:
-        pytest.skip(f"this CPU has no {request.param}")
-    before = drape._core.force_isa(request.param)
-    yield request.param
-    drape._core.force_isa(before)
-
-
 @pytest.mark.parametrize("coefficients", [1, 4, 9, 16])
 @pytest.mark.parametrize("setting", range(len(SETTINGS)))
 def test_the_core_matches_the_pytorch_implementation(coefficients, setting, isa):

@@ -1,22 +1,28 @@
+// Built for AVX-512 with AMX-BF16 on every x86-64 build (core/CMakeLists.txt), DRAPE_KERNEL_NS
+// naming it, and run only where the process uses the AMX path.
 #include "dense_amx.hpp"
 
-#include <algorithm>
-#include <cstring>
-
-#include "activations.hpp"
-#include "drape/common/isa.hpp"
-#include "drape/error.hpp"
-#include "drape/dynamics/dense_kernel.hpp"
-
-#if defined(__AMX_BF16__) && defined(__AMX_TILE__) && defined(__AVX512BF16__)
-#define DRAPE_HAVE_AMX 1
 #include <immintrin.h>
+
+#include "../common/simd.hpp"
+#include "dense_activations.hpp"
+
+#if !defined(__AMX_BF16__) || !defined(__AMX_TILE__) || !defined(__AVX512BF16__)
+#error "dense_amx.cpp is built for AMX-BF16"
 #endif
 
 namespace drape::amx {
-
-#ifdef DRAPE_HAVE_AMX
 namespace {
+
+namespace simd = DRAPE_KERNEL_NS::simd;
+
+// As to_bf16 and from_bf16 (dense_kernel.hpp), which this build must not share.
+inline std::uint16_t bf16(float x) {
+  std::uint32_t u = __builtin_bit_cast(std::uint32_t, x);
+  u += 0x7FFF + ((u >> 16) & 1);
+  return std::uint16_t(u >> 16);
+}
+inline float widen(std::uint16_t h) { return __builtin_bit_cast(float, std::uint32_t(h) << 16); }
 
 struct TileConfig {
   std::uint8_t palette = 1, start_row = 0, reserved[14] = {};
@@ -82,14 +88,7 @@ void stage(Staged& st) {
   }
 }
 
-__m512 activate(Activation act, __m512 v) {
-  switch (act) {
-    case Activation::kGelu: return activation::gelu(v);
-    case Activation::kSoftplus: return activation::softplus(v);
-    case Activation::kNone: break;
-  }
-  return v;
-}
+__m512 activate(Activation act, __m512 v) { return (__m512)DRAPE_KERNEL_NS::activation::apply(act, (simd::F)v); }
 
 // The staged rows [r0, r0 + m) of columns [col0, col0 + cols): both sums added, the activation
 // applied, written as fp32 and/or as the bf16 parts of the next layer's input (whose inputs past
@@ -115,23 +114,13 @@ void finish(const Staged& st, int r0, int m, int col0, int cols, const Output& o
 void configure(int m) {
   TileConfig cfg;
   for (int t = 0; t < 6; ++t) cfg.rows[t] = std::uint8_t(m), cfg.colsb[t] = 64;
-  for (int t : {6, 7}) cfg.rows[t] = 16, cfg.colsb[t] = 64;
+  for (int t = 6; t < 8; ++t) cfg.rows[t] = 16, cfg.colsb[t] = 64;
   TileConfig loaded;
   _tile_storeconfig(&loaded);
-  if (std::memcmp(&loaded, &cfg, sizeof cfg) != 0) _tile_loadconfig(&cfg);
+  if (__builtin_memcmp(&loaded, &cfg, sizeof cfg) != 0) _tile_loadconfig(&cfg);
 }
 
 }  // namespace
-
-// The CPU and the OS allow it, and DRAPE_ISA does. Called on worker threads too, so a bad
-// DRAPE_ISA (which rollout() reports on the calling thread) reads as no AMX here.
-bool available() {
-  try {
-    return active_isa() == Isa::kAmx;
-  } catch (const Error&) {
-    return false;
-  }
-}
 
 void split(const float* x, int ldx, int rows, int in, int k_tiles, std::uint16_t* hi, std::uint16_t* lo) {
   const int k_pad = 32 * k_tiles;
@@ -143,8 +132,8 @@ void split(const float* x, int ldx, int rows, int in, int k_tiles, std::uint16_t
       const float* row = x + std::size_t(r) * ldx;
       for (; k + 16 <= in; k += 16) store_split(_mm512_loadu_ps(row + k), h + k, l + k);
       for (; k < in; ++k) {
-        h[k] = to_bf16(row[k]);
-        l[k] = to_bf16(row[k] - from_bf16(h[k]));
+        h[k] = bf16(row[k]);
+        l[k] = bf16(row[k] - widen(h[k]));
       }
     }
     for (; k < k_pad; ++k) h[k] = l[k] = 0;
@@ -156,7 +145,7 @@ void apply(const std::uint16_t* w_hi, const std::uint16_t* w_lo, int k_tiles, co
   const int k_pad = 32 * k_tiles;
   Staged staged;
   for (int r0 = 0; r0 < rows; r0 += 16) {
-    const int m = std::min(16, rows - r0);
+    const int m = rows - r0 < 16 ? rows - r0 : 16;
     configure(m);
     const std::uint16_t* a_hi = x_hi + std::size_t(r0) * k_pad;
     const std::uint16_t* a_lo = x_lo + std::size_t(r0) * k_pad;
@@ -178,15 +167,5 @@ void apply(const std::uint16_t* w_hi, const std::uint16_t* w_lo, int k_tiles, co
 }
 
 void release() { _tile_release(); }
-
-#else
-
-bool available() { return false; }
-void split(const float*, int, int, int, int, std::uint16_t*, std::uint16_t*) {}
-void apply(const std::uint16_t*, const std::uint16_t*, int, const std::uint16_t*, const std::uint16_t*, int, int,
-           const float*, int, const Output&) {}
-void release() {}
-
-#endif
 
 }  // namespace drape::amx

@@ -2,16 +2,14 @@
 // Dense layers on AMX tiles, for calls of PackedDense::kUniformRows rows or more. The fp32 inputs
 // are split into bf16 high and low parts, and x*w ~ x_hi w_hi + x_lo w_hi (+ x_hi w_lo for
 // weights with a low part) is accumulated in fp32 by the tile unit: about 16 significant bits of
-// each input, within 1e-5 of fp32 per product, at several times the AVX-512 rate. Only built
-// where the compiler targets AMX-BF16; used when the OS allows it.
+// each input, within 1e-5 of fp32 per product, at several times the AVX-512 rate. Built on
+// every x86-64 for AMX-BF16 (core/CMakeLists.txt), so only plain data crosses this boundary;
+// called only when the process uses the AMX path.
 #include <cstdint>
 
-#include "drape/dynamics/dense_kernel.hpp"
+#include "drape/dynamics/activation.hpp"
 
 namespace drape::amx {
-
-// True when AMX is compiled in and this process may use it (asked of the OS once).
-bool available();
 
 // x (rows x in, row stride ldx) as bf16 high and low parts, each [rows padded to 16][32 k_tiles],
 // zero-padded.

@@ -1,8 +1,6 @@
 #include "drape/common/isa.hpp"
 #include "drape/dynamics/rollout.hpp"
 
-#include <immintrin.h>
-
 #include <algorithm>
 #include <atomic>
 #include <bit>
@@ -22,6 +20,15 @@
 namespace drape {
 namespace {
 
+// A spin-wait hint to the core (it frees the pipeline for the other hyperthread).
+inline void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_ia32_pause();
+#elif defined(__aarch64__)
+  asm volatile("yield");
+#endif
+}
+
 constexpr int kChunk = 64;  // frames whose pose part of the first layer is computed at once
 
 // Threads meet once per step; spinning keeps the hand-off well under a microsecond. A worker
@@ -40,7 +47,7 @@ class SpinBarrier {
     for (int spins = 0; generation_.load(std::memory_order_acquire) == gen; ++spins) {
       if (aborted_.load(std::memory_order_acquire)) return false;
       if (spins < 20000) {
-        _mm_pause();
+        cpu_relax();
       } else {
         std::this_thread::yield();
       }

@@ -18,7 +18,7 @@ namespace kernel_avx512 { extern const BlendKernels blend; }
 // The kernels for `isa` (or the best one built below it), and the path they were built for.
 const BlendKernels& blend_kernels(Isa isa, Isa* built = nullptr);
 
-const BlendKernels& blend_kernels(Isa isa, Isa* built) {
+const BlendKernels& blend_kernels([[maybe_unused]] Isa isa, Isa* built) {
   Isa got = Isa::kPortable;
   const BlendKernels* kernels = &kernel_portable::blend;
 #ifdef DRAPE_X86_KERNELS

@@ -3,27 +3,39 @@
 // values in AMX's tile layout: panels of 16 output columns, each a run of input pairs
 // [in/2][16 columns][2], one cache line per pair. A weight that is a bf16 value (Drape's
 // trainer rounds its networks to them) is stored once and used exactly; any other weight also
-// keeps a low part, w ~ hi + lo to about 16 significant bits. Batches under 8 rows widen the
-// weights to fp32 and multiply in fp32 (AVX-512 when built for it; the same code on plain
-// arrays otherwise); larger batches use AMX tiles where the machine has them.
+// keeps a low part, w ~ hi + lo to about 16 significant bits. The kernel widens the weights to
+// fp32 and multiplies in fp32, built once per instruction set and chosen at run time
+// (drape/common/isa.hpp); batches of 8 rows or more use AMX tiles where the machine has them.
 #include <Eigen/Core>
 #include <bit>
+#include <cstddef>
+#include <new>
 #include <cstdint>
 #include <string>
 #include <vector>
 
+#include "drape/dynamics/activation.hpp"
 #include "drape/dynamics/model.hpp"
 
 namespace drape {
 
-// Memory on 64-byte boundaries (with AVX-512 builds), so that a 64-byte row of weights or of a
-// tile is one cache line rather than two: malloc's 16-byte alignment made every vector and tile
-// load of the kernel straddle lines.
+// Memory on 64-byte boundaries, so that a 64-byte line of weights or of a tile is one cache line
+// rather than two: malloc's 16-byte alignment made every vector and tile load of the kernel
+// straddle lines. Whatever the build's target (Eigen's allocator aligns only as far as that).
 template <class T>
-using AlignedVector = std::vector<T, Eigen::aligned_allocator<T>>;
+struct CacheLineAllocator {
+  using value_type = T;
+  CacheLineAllocator() = default;
+  template <class O>
+  CacheLineAllocator(const CacheLineAllocator<O>&) {}
+  T* allocate(std::size_t n) { return static_cast<T*>(::operator new(n * sizeof(T), std::align_val_t(64))); }
+  void deallocate(T* p, std::size_t) { ::operator delete(p, std::align_val_t(64)); }
+  friend bool operator==(const CacheLineAllocator&, const CacheLineAllocator&) { return true; }
+};
+template <class T>
+using AlignedVector = std::vector<T, CacheLineAllocator<T>>;
 
-// bf16 nearest to x (round to nearest even, as the hardware's conversions), and back. Inline:
-// the portable kernel widens every weight with from_bf16.
+// bf16 nearest to x (round to nearest even, as the hardware's conversions), and back.
 inline std::uint16_t to_bf16(float x) {
   std::uint32_t u = std::bit_cast<std::uint32_t>(x);
   u += 0x7FFF + ((u >> 16) & 1);
@@ -32,9 +44,6 @@ inline std::uint16_t to_bf16(float x) {
 inline float from_bf16(std::uint16_t h) { return std::bit_cast<float>(std::uint32_t(h) << 16); }
 
 class PackedDense;
-
-// Applied by the kernel to each output as it is written.
-enum class Activation { kNone, kGelu, kSoftplus };
 
 // A layer's input rows in the form the kernel reads them, for any number of layers that read
 // the same rows (the state feeds every network's first layer). With AMX (kUniformRows rows or
@@ -63,7 +72,8 @@ class PackedDense {
  public:
   // Calls of at least this many rows all take one path (AMX tiles where the machine has them;
   // below it a tile is mostly empty and AVX-512 is faster). Each row is computed on its own
-  // either way, so a row's numbers depend only on which side of this its call falls.
+  // either way, so on one instruction-set path a row's numbers depend only on which side of
+  // this its call falls.
   static constexpr int kUniformRows = 8;
 
   PackedDense() = default;
@@ -101,8 +111,11 @@ class PackedDense {
 // Done with the kernel on this thread: frees its AMX tile state, if any.
 void amx_release();
 
-// The path the dense layers take here: "amx" (for calls of kUniformRows rows or more) when in
-// use, else the vector code this build was compiled with, which DRAPE_ISA does not change yet.
+// The path the dense layers take here ("amx (8 rows or more), else avx512", "avx2", ...): the
+// process's instruction-set path, or the best one below it that the kernel has.
 std::string dense_layers_path();
+
+// The kernel's activation on the process's path, in place over n floats (whole blocks of 16).
+void activate(Activation act, float* data, std::size_t n);
 
 }  // namespace drape

@@ -1,0 +1,107 @@
+#pragma once
+// Vectors of floats for the kernels built once per instruction set (DRAPE_KERNEL_NS names the
+// build): as wide as that build's registers, 16 lanes with AVX-512, 8 with AVX2, 4 otherwise
+// (SSE4.2 on the portable x86-64 build, NEON on arm64). GCC's vector extensions give the
+// arithmetic on any target; intrinsics only where they say something the extensions cannot
+// (fused multiply-add). Everything here is in the build's own namespace, so no out-of-line copy
+// compiled for a wider set can stand in for a narrower build's.
+#include <cstdint>
+
+#if defined(__AVX512F__) || defined(__FMA__)
+#include <immintrin.h>
+#endif
+
+#ifndef DRAPE_KERNEL_NS
+#error "simd.hpp is for the kernels built once per instruction set, with DRAPE_KERNEL_NS set"
+#endif
+
+namespace drape::DRAPE_KERNEL_NS::simd {
+
+#if defined(__AVX512F__)
+constexpr int kLanes = 16;
+#elif defined(__AVX__)
+constexpr int kLanes = 8;
+#else
+constexpr int kLanes = 4;
+#endif
+
+using F = float __attribute__((vector_size(4 * kLanes)));
+using I = std::int32_t __attribute__((vector_size(4 * kLanes)));
+using U = std::uint32_t __attribute__((vector_size(4 * kLanes)));
+
+inline F load(const float* p) {
+  F v;
+  __builtin_memcpy(&v, p, sizeof v);
+  return v;
+}
+inline U load_u32(const void* p) {
+  U v;
+  __builtin_memcpy(&v, p, sizeof v);
+  return v;
+}
+inline void store(float* p, F v) { __builtin_memcpy(p, &v, sizeof v); }
+// x - 0 is x for every x (x + 0 is not, for -0), so the subtraction folds to a broadcast.
+inline F splat(float x) { return x - F{}; }
+
+// a * b + c, rounded once where the build has the instruction (and twice where it does not:
+// left to the compiler, contraction could differ between the kernel's instantiations).
+inline F fma(F a, F b, F c) {
+#if defined(__AVX512F__)
+  return _mm512_fmadd_ps(a, b, c);
+#elif defined(__FMA__)
+  return _mm256_fmadd_ps(a, b, c);
+#else
+  return a * b + c;
+#endif
+}
+inline F min(F a, F b) { return a < b ? a : b; }
+inline F max(F a, F b) { return a > b ? a : b; }
+inline F abs(F a) { return F(U(a) & 0x7FFFFFFFu); }
+// Round to the nearest integer, for |x| < 2^22 (adding and taking away 1.5 * 2^23).
+inline F round(F x) { return (x + 12582912.0f) - 12582912.0f; }
+
+// e^x within 2 ulp for x in [-87, 88] (clamped to it): x = n ln 2 + r, |r| <= ln 2 / 2
+// (Cody-Waite), Cephes' degree-7 polynomial for e^r, 2^n put in the exponent bits.
+inline F exp(F x) {
+  x = min(max(x, splat(-87.0f)), splat(88.0f));
+  const F n = round(x * 1.44269504088896341f);
+  const F r = fma(n, splat(2.12194440e-4f), fma(n, splat(-0.693359375f), x));
+  F p = splat(1.9875691500e-4f);
+  p = fma(p, r, splat(1.3981999507e-3f));
+  p = fma(p, r, splat(8.3334519073e-3f));
+  p = fma(p, r, splat(4.1665795894e-2f));
+  p = fma(p, r, splat(1.6666665459e-1f));
+  p = fma(p, r, splat(5.0000001201e-1f));
+  p = fma(p * r, r, r) + 1.0f;
+  const I n_int = __builtin_convertvector(n, I);
+  return p * F((n_int + 127) << 23);
+}
+
+// ln x for positive normal x within 2 ulp: x = m 2^e with m in [sqrt(1/2), sqrt 2), Cephes'
+// polynomial for ln(1 + f), f = m - 1.
+inline F log(F x) {
+  const I bits = I(x);
+  I e = ((bits >> 23) & 0xFF) - 127;
+  F m = F((bits & 0x007FFFFF) | 0x3F800000);  // in [1, 2)
+  const I big = m > 1.41421356f;
+  m = big ? m * 0.5f : m;
+  e = e - big;  // big is -1 where true
+  const F f = m - 1.0f;
+  const F f2 = f * f;
+  F p = splat(7.0376836292e-2f);
+  p = fma(p, f, splat(-1.1514610310e-1f));
+  p = fma(p, f, splat(1.1676998740e-1f));
+  p = fma(p, f, splat(-1.2420140846e-1f));
+  p = fma(p, f, splat(1.4249322787e-1f));
+  p = fma(p, f, splat(-1.6668057665e-1f));
+  p = fma(p, f, splat(2.0000714765e-1f));
+  p = fma(p, f, splat(-2.4999993993e-1f));
+  p = fma(p, f, splat(3.3333331174e-1f));
+  const F ef = __builtin_convertvector(e, F);
+  F y = p * f * f2;
+  y = fma(ef, splat(-2.12194440e-4f), y);
+  y = fma(f2, splat(-0.5f), y);
+  return fma(ef, splat(0.693359375f), f + y);
+}
+
+}  // namespace drape::DRAPE_KERNEL_NS::simd
