@@ -2,8 +2,6 @@
 
 #include <cblas.h>
 
-#include <unsupported/Eigen/SpecialFunctions>
-
 #include <algorithm>
 #include <cmath>
 #include <mutex>
@@ -11,9 +9,35 @@
 #include <vector>
 
 #include "../common/parallel.hpp"
+#include "drape/common/isa.hpp"
+#include "drape/error.hpp"
+#include "nn_kernels.hpp"
 
 namespace drape::nn {
+
+namespace kernel_portable { extern const Kernels kernels; }
+#ifdef DRAPE_X86_KERNELS
+namespace kernel_avx2 { extern const Kernels kernels; }
+namespace kernel_avx512 { extern const Kernels kernels; }
+#endif
+
 namespace {
+
+// The elementwise kernels of the process's instruction-set path (AMX's are AVX-512's). Asked
+// on worker threads too, so a bad DRAPE_ISA reads as the portable path here.
+const Kernels& kernels() {
+  Isa isa = Isa::kPortable;
+  try {
+    isa = active_isa();
+  } catch (const Error&) {
+  }
+#ifdef DRAPE_X86_KERNELS
+  if (isa >= Isa::kAvx512) return kernel_avx512::kernels;
+  if (isa == Isa::kAvx2) return kernel_avx2::kernels;
+#endif
+  (void)isa;
+  return kernel_portable::kernels;
+}
 
 constexpr long kRowBlock = 256;  // rows of an attention task
 // Rows (or, for few rows, columns) of a linear layer's product per task: fixed, so the same
@@ -87,21 +111,14 @@ Matrix attention(const Matrix& q, const Matrix& k, const Matrix& v, int heads, i
     const long h = long(task) / row_blocks, r0 = long(task) % row_blocks * kRowBlock, rows = std::min(kRowBlock, m - r0);
     Matrix s(rows, n);
     gemm_nt(rows, n, dh, q.data() + r0 * d + h * dh, d, k.data() + h * dh, d, s.data(), n);
-    for (long r = 0; r < rows; ++r) {
-      auto row = s.row(r);
-      row = ((row.array() - row.maxCoeff()) * scale).exp();
-      row /= row.sum();
-    }
+    const Kernels& k = kernels();
+    for (long r = 0; r < rows; ++r) k.softmax(s.row(r).data(), n, scale);
     gemm_nn(rows, dh, n, s.data(), n, v.data() + h * dh, d, o.data() + r0 * d + h * dh, d);
   });
   return o;
 }
 
-void gelu(Matrix& x) {
-  auto a = x.array();
-  // Eigen's vectorized erf: a rational fit within a few ulp of erf in float.
-  a = 0.5f * a * (1.0f + (a * 0.70710678118654752f).erf());
-}
+void gelu(Matrix& x) { kernels().gelu(x.data(), x.size()); }
 
 void leaky_relu(std::span<float> x, float slope) {
   for (float& v : x) v = v < 0 ? v * slope : v;
@@ -166,54 +183,6 @@ Matrix conv_im2col(const Matrix& x, int height, int width, const Conv& c, int th
   return y;
 }
 
-// Winograd's transforms on `lanes` (at most L) channels from `c0`: in blocks of L with a
-// constant trip count, so the compiler turns each line into vector instructions.
-constexpr int kLanes = 8;
-
-template <int L>
-void input_transform(const float* const (&d)[4][4], float* const (&dst)[16], long c0, int lanes) {
-  float e[4][4][L];
-  for (int b = 0; b < 4; ++b)
-    for (int l = 0; l < L; ++l) {
-      const long c = c0 + std::min(l, lanes - 1);
-      e[0][b][l] = d[0][b][c] - d[2][b][c];
-      e[1][b][l] = d[1][b][c] + d[2][b][c];
-      e[2][b][l] = d[2][b][c] - d[1][b][c];
-      e[3][b][l] = d[1][b][c] - d[3][b][c];
-    }
-  for (int a = 0; a < 4; ++a) {
-    float out[4][L];
-    for (int l = 0; l < L; ++l) {
-      out[0][l] = e[a][0][l] - e[a][2][l];
-      out[1][l] = e[a][1][l] + e[a][2][l];
-      out[2][l] = e[a][2][l] - e[a][1][l];
-      out[3][l] = e[a][1][l] - e[a][3][l];
-    }
-    for (int b = 0; b < 4; ++b) std::copy_n(out[b], lanes, dst[4 * a + b] + c0);
-  }
-}
-
-template <int L>
-void output_transform(const float* const (&s)[16], float* const (&dst)[2][2], const float* bias, long o0, int lanes) {
-  float u[2][4][L];
-  for (int b = 0; b < 4; ++b)
-    for (int l = 0; l < L; ++l) {
-      const long o = o0 + std::min(l, lanes - 1);
-      u[0][b][l] = s[b][o] + s[4 + b][o] + s[8 + b][o];
-      u[1][b][l] = s[4 + b][o] - s[8 + b][o] - s[12 + b][o];
-    }
-  for (int a = 0; a < 2; ++a) {
-    float y[2][L];
-    for (int l = 0; l < L; ++l) {
-      const float bl = bias[o0 + std::min(l, lanes - 1)];
-      y[0][l] = u[a][0][l] + u[a][1][l] + u[a][2][l] + bl;
-      y[1][l] = u[a][1][l] - u[a][2][l] - u[a][3][l] + bl;
-    }
-    for (int b = 0; b < 2; ++b)
-      if (dst[a][b]) std::copy_n(y[b], lanes, dst[a][b] + o0);
-  }
-}
-
 // Winograd F(2x2, 3x3) (Lavin and Gray 2016): each 2 x 2 block of outputs from the 4 x 4 input
 // tile around it, Y = A^T [U (.) (B^T d B)] A, with the 16 elementwise products over channels
 // done as 16 matrix products per chunk of tiles. Chunks have a fixed size, so the products,
@@ -231,6 +200,7 @@ Matrix conv_winograd(const Matrix& x, int height, int width, const Conv& c, int 
   Eigen::Map<Matrix> v(scratch.data(), 16 * chunk, in), m(scratch.data() + 16 * chunk * in, 16 * chunk, out);
   Matrix y(long(height) * width, out);
   const std::vector<float> zeros(std::size_t(in), 0.0f);
+  const Kernels& k = kernels();
   for (long first = 0; first < total; first += chunk) {
     const long tiles = std::min(chunk, total - first);
     // V = B^T d B per tile and channel, B^T = [1 0 -1 0; 0 1 1 0; 0 -1 1 0; 0 1 0 -1].
@@ -238,17 +208,15 @@ Matrix conv_winograd(const Matrix& x, int height, int width, const Conv& c, int 
       const long t0 = long(task) * kTilesPerTask;
       for (long t = t0; t < std::min(tiles, t0 + kTilesPerTask); ++t) {
         const long ty = (first + t) / tiles_x, tx = (first + t) % tiles_x;
-        const float* d[4][4];
+        const float* d[16];
         for (int a = 0; a < 4; ++a)
           for (int b = 0; b < 4; ++b) {
             const long sy = 2 * ty - 1 + a, sx = 2 * tx - 1 + b;
-            d[a][b] = sy >= 0 && sy < height && sx >= 0 && sx < width ? x.row(sy * width + sx).data() : zeros.data();
+            d[4 * a + b] = sy >= 0 && sy < height && sx >= 0 && sx < width ? x.row(sy * width + sx).data() : zeros.data();
           }
         float* dst[16];
-        for (int k = 0; k < 16; ++k) dst[k] = v.row(k * chunk + t).data();
-        long ch = 0;
-        for (; ch + kLanes <= in; ch += kLanes) input_transform<kLanes>(d, dst, ch, kLanes);
-        if (ch < in) input_transform<kLanes>(d, dst, ch, int(in - ch));
+        for (int j = 0; j < 16; ++j) dst[j] = v.row(j * chunk + t).data();
+        k.input_transform(d, dst, in);
       }
     });
     parallel_for(16, threads, [&](std::size_t k, int) {
@@ -261,14 +229,12 @@ Matrix conv_winograd(const Matrix& x, int height, int width, const Conv& c, int 
       for (long t = t0; t < std::min(tiles, t0 + kTilesPerTask); ++t) {
         const long py = 2 * ((first + t) / tiles_x), px = 2 * ((first + t) % tiles_x);
         const float* s[16];
-        for (int k = 0; k < 16; ++k) s[k] = m.row(k * chunk + t).data();
-        float* dst[2][2];
+        for (int j = 0; j < 16; ++j) s[j] = m.row(j * chunk + t).data();
+        float* dst[4];
         for (int a = 0; a < 2; ++a)
           for (int b = 0; b < 2; ++b)
-            dst[a][b] = py + a < height && px + b < width ? y.row((py + a) * width + px + b).data() : nullptr;
-        long o = 0;
-        for (; o + kLanes <= out; o += kLanes) output_transform<kLanes>(s, dst, c.bias.data(), o, kLanes);
-        if (o < out) output_transform<kLanes>(s, dst, c.bias.data(), o, int(out - o));
+            dst[2 * a + b] = py + a < height && px + b < width ? y.row((py + a) * width + px + b).data() : nullptr;
+        k.output_transform(s, dst, c.bias.data(), out);
       }
     });
   }
@@ -298,6 +264,7 @@ Matrix upsample2x(const Matrix& x, int height, int width, int threads) {
     i1 = std::min<long>(i0 + 1, size - 1);
     t = s - float(i0);
   };
+  const Kernels& k = kernels();
   parallel_for(std::size_t(2L * height), threads, [&](std::size_t row, int) {
     const long oy = long(row);
     long y0, y1;
@@ -307,8 +274,9 @@ Matrix upsample2x(const Matrix& x, int height, int width, int threads) {
       long x0, x1;
       float tx;
       source(ox, width, x0, x1, tx);
-      y.row(oy * 2 * width + ox) = (1 - ty) * ((1 - tx) * x.row(y0 * width + x0) + tx * x.row(y0 * width + x1)) +
-                                   ty * ((1 - tx) * x.row(y1 * width + x0) + tx * x.row(y1 * width + x1));
+      const float w[4] = {(1 - ty) * (1 - tx), (1 - ty) * tx, ty * (1 - tx), ty * tx};
+      k.blend4(x.row(y0 * width + x0).data(), x.row(y0 * width + x1).data(), x.row(y1 * width + x0).data(),
+               x.row(y1 * width + x1).data(), w, y.row(oy * 2 * width + ox).data(), channels);
     }
   });
   return y;

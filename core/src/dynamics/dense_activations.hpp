@@ -2,6 +2,7 @@
 // The force networks' activations on a kernel build's vectors (simd.hpp): the dense kernels
 // apply them to each output as they write it.
 #include "../common/simd.hpp"
+#include "drape/dynamics/activation.hpp"
 
 namespace drape::DRAPE_KERNEL_NS::activation {
 
