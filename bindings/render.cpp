@@ -139,6 +139,12 @@ void bind_render(py::module_& m) {
         out["visible"] = img.visible;
         out["intersections"] = img.intersections;
         out["memory_bytes"] = img.memory_bytes;
+        py::dict stages;
+        stages["project"] = img.stage_ms.project;
+        stages["sort"] = img.stage_ms.sort;
+        stages["bin"] = img.stage_ms.bin;
+        stages["blend"] = img.stage_ms.blend;
+        out["stage_ms"] = stages;
         return out;
       },
       "Renders 3D Gaussians (core/include/drape/render/splat.hpp): a dict of rgb, alpha, depth, median_depth and stats.");

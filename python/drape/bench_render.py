@@ -85,7 +85,11 @@ def bench_render(quick: bool = False, n: int = 262144) -> dict:
         cam = frontal_camera(width, height)
         image = rendering.render_gaussians(*scene, cam, threads=THREADS)
         grad = np.ones((height, width, 3), np.float32) / (3 * width * height)  # of rgb.mean(), as the peer's
-        forward = _best_ms(lambda: rendering.render_gaussians(*scene, cam, threads=THREADS), repeats)
+        # The stages of the fastest forward render (each stage's wall time, 2 threads).
+        renders = []
+        forward = _best_ms(lambda: renders.append(rendering.render_gaussians(*scene, cam, threads=THREADS).stage_ms),
+                           repeats)
+        stages = min(renders, key=lambda r: sum(r.values()))
         both = _best_ms(lambda: (rendering.render_gaussians(*scene, cam, threads=THREADS),
                               rendering.render_gaussians_backward(*scene, cam, grad_rgb=grad, threads=THREADS)), repeats)
 
@@ -101,10 +105,14 @@ def bench_render(quick: bool = False, n: int = 262144) -> dict:
         t_forward, t_both = _best_ms(torch_forward, 1), _best_ms(torch_both, 1)
         out["resolutions"][f"{width}x{height}"] = {
             "visible": image.visible, "intersections": image.intersections, "coverage": float(image.alpha.mean()),
-            "drape_forward_ms": forward, "drape_forward_backward_ms": both,
+            "drape_forward_ms": forward, "drape_stage_ms": stages, "drape_forward_backward_ms": both,
             "pytorch_forward_ms": t_forward, "pytorch_forward_backward_ms": t_both,
             "ratio_forward": t_forward / forward, "ratio_forward_backward": t_both / both}
     quarter = out["resolutions"]["1334x1152"]
-    out["goals"] = {"forward_at_most_150_ms_at_1334x1152": quarter["drape_forward_ms"] <= 150,
+    # Issue 17's goals (2 threads, each resolution), and the first renderer issue's.
+    out["goals"] = {"forward_at_most_60_ms": all(r["drape_forward_ms"] <= 60 for r in out["resolutions"].values()),
+                    "backward_at_most_3x_forward": all(r["drape_forward_backward_ms"] - r["drape_forward_ms"]
+                                                       <= 3 * r["drape_forward_ms"] for r in out["resolutions"].values()),
+                    "forward_at_most_150_ms_at_1334x1152": quarter["drape_forward_ms"] <= 150,
                     "at_least_20x_pytorch_forward": quarter["ratio_forward"] >= 20}
     return out

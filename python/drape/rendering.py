@@ -19,6 +19,7 @@ class RenderedImage:
     visible: int              # Gaussians that reached the image
     intersections: int        # (Gaussian, tile) pairs rasterized
     memory_bytes: int         # working memory used
+    stage_ms: dict            # wall time of each stage: project, sort, bin (tile lists), blend
 
 
 def _camera_args(camera) -> dict:

@@ -70,4 +70,4 @@ def render_layer(gaussians: dict, view, occluders: _core.OccluderScene | None = 
         rgb=box_down(image.rgb, samples).astype(np.float32), alpha=alpha.astype(np.float32),
         depth=np.where(alpha > 0, weighted / np.maximum(alpha, 1e-12), 0.0).astype(np.float32),
         median_depth=box_down(image.median_depth, samples, np.min).astype(np.float32), visible=image.visible,
-        intersections=image.intersections, memory_bytes=image.memory_bytes)
+        intersections=image.intersections, memory_bytes=image.memory_bytes, stage_ms=image.stage_ms)

@@ -151,3 +151,15 @@ def test_gradients_come_back_in_the_shapes_given():
 def test_absurd_thread_counts_are_capped():
     out = rendering.render_gaussians(*scene(n=50), camera(32, 24), threads=100_000)
     assert out.visible > 0
+
+
+def test_a_render_reports_the_time_of_each_stage():
+    import time
+    cam = camera()
+    start = time.perf_counter()
+    image = rendering.render_gaussians(*scene(n=3000), cam)
+    wall_ms = 1e3 * (time.perf_counter() - start)
+    assert set(image.stage_ms) == {"project", "sort", "bin", "blend"}
+    assert all(t >= 0 for t in image.stage_ms.values()) and image.stage_ms["blend"] > 0
+    assert sum(image.stage_ms.values()) <= wall_ms
+

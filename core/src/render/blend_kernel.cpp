@@ -51,11 +51,13 @@ void blend_tile(std::size_t tile, const BlendArgs& a) {
     s.py[k] = float(y0 + k) + 0.5f;
   }
   float live = 0;  // pixels not done
+  float row_live[kTile] = {};  // the same per row: a row whose pixels are all done is skipped
   for (int k = 0; k < kPixels; ++k) {
     const int x = x0 + k % kTile, y = y0 + k / kTile;
     const bool inside = x < W && y < H;
     s.active[k] = inside ? 1.0f : 0.0f;
     live += s.active[k];
+    row_live[k / kTile] += s.active[k];
     if constexpr (Occluded) s.occluder[k] = inside ? a.occluder[std::size_t(y) * W + x] : inf;
     s.T[k] = 1.0f;
     s.r[k] = s.g[k] = s.b[k] = s.d[k] = 0.0f;
@@ -71,6 +73,7 @@ void blend_tile(std::size_t tile, const BlendArgs& a) {
     const int row0 = clamp_int(int(__builtin_floorf(q.y - float(q.extent_y) - 0.5f)) - y0, 0, kTile);
     const int row1 = clamp_int(int(__builtin_floorf(q.y + float(q.extent_y) - 0.5f)) + 1 - y0, 0, kTile);
     for (int row = row0; row < row1; ++row) {
+      if (row_live[row] == 0.0f) continue;
       const float dy = s.py[row] - q.y;
       if (!row_may_count(q, dy, s.px[0] - q.x, s.px[kTile - 1] - q.x)) continue;
       for (int k = 0; k < kTile; ++k) {
@@ -101,6 +104,7 @@ void blend_tile(std::size_t tile, const BlendArgs& a) {
         stopped += stop ? 1.0f : 0.0f;
       }
       live -= stopped;
+      row_live[row] -= stopped;
     }
   }
   for (int k = 0; k < kPixels; ++k) {

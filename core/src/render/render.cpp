@@ -1,6 +1,7 @@
 // render_gaussians: checks the inputs' sizes and the camera, then runs project (which checks
 // each Gaussian's values) -> bin_tiles -> rasterize.
 #include <Eigen/LU>
+#include <chrono>
 #include <cmath>
 #include <sstream>
 #include <string>
@@ -54,6 +55,9 @@ void check_camera(const PinholeCamera& c) {
 
 namespace {
 
+using Clock = std::chrono::steady_clock;
+double milliseconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
+
 struct Prepared {
   int threads;
   std::size_t fixed;
@@ -79,9 +83,14 @@ Prepared prepare(const GaussianView& gaussians, const PinholeCamera& camera, con
     throw Error("rendering " + std::to_string(n) + " Gaussians at " + std::to_string(camera.width) + " x " +
                 std::to_string(camera.height) + " needs " + std::to_string(fixed >> 20) +
                 " MiB of working memory, more than the limit of " + std::to_string(options.memory_limit >> 20) + " MiB");
+  const auto start = Clock::now();
   Prepared p{threads, fixed, splat::project(gaussians, camera, options.antialiased, threads), {}, {}};
+  const auto projected = Clock::now();
   p.bins = splat::bin_tiles(p.projected, camera.width, camera.height, options.memory_limit - fixed, threads);
   RenderImage& out = p.image;
+  out.stage_ms.project = milliseconds(start, projected);
+  out.stage_ms.sort = p.bins.sort_ms;
+  out.stage_ms.bin = milliseconds(projected, Clock::now()) - p.bins.sort_ms;
   out.width = camera.width;
   out.height = camera.height;
   out.rgb.assign(3 * pixels, 0.0f);
@@ -106,7 +115,9 @@ void check_image_gradient(const std::vector<float>& g, std::size_t size, const c
 
 RenderImage render_gaussians(const GaussianView& gaussians, const PinholeCamera& camera, const RenderOptions& options) {
   Prepared p = prepare(gaussians, camera, options, 0);
+  const auto start = Clock::now();
   splat::rasterize(p.projected, p.bins, camera, options, p.threads, p.image);
+  p.image.stage_ms.blend = milliseconds(start, Clock::now());
   return std::move(p.image);
 }
 

@@ -33,6 +33,7 @@ struct TileBins {
   int tiles_x = 0, tiles_y = 0;
   std::vector<std::uint32_t> offsets;  // tiles + 1: tile t holds ids[offsets[t], offsets[t + 1])
   std::vector<std::uint32_t> ids;
+  double sort_ms = 0;  // of the depth sort inside bin_tiles
 };
 
 // Counts the (Gaussian, tile) pairs first, so the working memory is known before it is taken.

@@ -3,6 +3,7 @@
 // counting sort by tile), which leaves each tile's list in depth order without sorting
 // (tile, depth) keys.
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <numeric>
 #include <string>
@@ -38,7 +39,9 @@ TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory
   bins.tiles_x = (width + kTile - 1) / kTile;
   bins.tiles_y = (height + kTile - 1) / kTile;
   const std::size_t tiles = std::size_t(bins.tiles_x) * bins.tiles_y;
+  const auto sort_start = std::chrono::steady_clock::now();
   const std::vector<std::uint32_t> order = depth_order(p);
+  bins.sort_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - sort_start).count();
   const std::size_t m = order.size();
   std::vector<TileRect> rects(m);
   // The depth-ordered list cut into one run per thread: each counts and then deals its run, and

@@ -74,6 +74,11 @@ struct RenderImage {
   std::size_t visible = 0;          // Gaussians that reached the image
   std::size_t intersections = 0;    // (Gaussian, tile) pairs rasterized
   std::size_t memory_bytes = 0;     // working memory the render used
+  // Wall time of each stage in milliseconds: projection (and SH colour), the depth sort, the
+  // tile lists, blending.
+  struct StageTimes {
+    double project = 0, sort = 0, bin = 0, blend = 0;
+  } stage_ms;
 };
 
 // The instruction-set path the blending kernel takes in this process (drape/common/isa.hpp).
