@@ -97,6 +97,10 @@ void def_render_call(py::module_& m, const char* name, F&& f, const char* doc, M
 }  // namespace
 
 void bind_render(py::module_& m) {
+  py::class_<RenderState>(m, "RenderState",
+                          "What render_gaussians(keep_state=True) keeps for render_gaussians_backward of the same "
+                          "inputs (projection, tile lists, each pixel's trace), so the backward pass need not "
+                          "compute them again.");
   m.def(
       "back_to_front",
       [](const FloatArray& means, std::array<float, 3> forward) {
@@ -122,16 +126,18 @@ void bind_render(py::module_& m) {
       [](const FloatArray& means, const FloatArray& rotations, const FloatArray& scales, const FloatArray& opacities,
          const FloatArray& sh, const DoubleArray& K, const DoubleArray& world_to_camera, int width, int height,
          double near, std::array<float, 3> background, bool antialiased, const std::optional<FloatArray>& occluder_depth,
-         int threads, std::size_t memory_limit) {
+         int threads, std::size_t memory_limit, bool keep_state) {
         const GaussianView g = cloud_of(means, rotations, scales, opacities, sh);
         const PinholeCamera c = camera_of(K, world_to_camera, width, height, near);
         const RenderOptions o = options_of(background, antialiased, occluder_depth, threads, memory_limit, width, height);
         RenderImage img;
+        auto state = keep_state ? std::make_unique<RenderState>() : nullptr;
         {
           py::gil_scoped_release release;
-          img = render_gaussians(g, c, o);
+          img = render_gaussians(g, c, o, state.get());
         }
         py::dict out;
+        if (state) out["state"] = py::cast(std::move(state));
         out["rgb"] = image_array(std::move(img.rgb), height, width, 3);
         out["alpha"] = image_array(std::move(img.alpha), height, width, 1);
         out["depth"] = image_array(std::move(img.depth), height, width, 1);
@@ -147,14 +153,17 @@ void bind_render(py::module_& m) {
         out["stage_ms"] = stages;
         return out;
       },
-      "Renders 3D Gaussians (core/include/drape/render/splat.hpp): a dict of rgb, alpha, depth, median_depth and stats.");
+      "Renders 3D Gaussians (core/include/drape/render/splat.hpp): a dict of rgb, alpha, depth, median_depth and "
+      "stats, and with keep_state its RenderState for the backward pass.",
+      py::arg("keep_state") = false);
   def_render_call(
       m, "render_gaussians_backward",
       [](const FloatArray& means, const FloatArray& rotations, const FloatArray& scales, const FloatArray& opacities,
          const FloatArray& sh, const DoubleArray& K, const DoubleArray& world_to_camera, int width, int height,
          double near, std::array<float, 3> background, bool antialiased, const std::optional<FloatArray>& occluder_depth,
          int threads, std::size_t memory_limit, const std::optional<FloatArray>& grad_rgb,
-         const std::optional<FloatArray>& grad_alpha, const std::optional<FloatArray>& grad_depth) {
+         const std::optional<FloatArray>& grad_alpha, const std::optional<FloatArray>& grad_depth,
+         const RenderState* state) {
         const GaussianView g = cloud_of(means, rotations, scales, opacities, sh);
         const PinholeCamera c = camera_of(K, world_to_camera, width, height, near);
         const RenderOptions o = options_of(background, antialiased, occluder_depth, threads, memory_limit, width, height);
@@ -169,7 +178,7 @@ void bind_render(py::module_& m) {
         GaussianGradients r;
         {
           py::gil_scoped_release release;
-          r = render_gaussians_backward(g, c, o, d_rgb, d_alpha, d_depth);
+          r = render_gaussians_backward(g, c, o, d_rgb, d_alpha, d_depth, state);
         }
         py::dict out;
         out["means"] = shaped(r.means, means);
@@ -180,8 +189,10 @@ void bind_render(py::module_& m) {
         out["memory_bytes"] = r.memory_bytes;
         return out;
       },
-      "Gradients of a loss through render_gaussians from its image gradients: a dict shaped as the inputs.",
-      py::arg("grad_rgb") = py::none(), py::arg("grad_alpha") = py::none(), py::arg("grad_depth") = py::none());
+      "Gradients of a loss through render_gaussians from its image gradients: a dict shaped as the inputs. `state`, "
+      "kept by the forward render of the same inputs, spares computing the forward pass again.",
+      py::arg("grad_rgb") = py::none(), py::arg("grad_alpha") = py::none(), py::arg("grad_depth") = py::none(),
+      py::arg("state") = py::none());
 }
 
 }  // namespace drape

@@ -90,8 +90,11 @@ def bench_render(quick: bool = False, n: int = 262144) -> dict:
         forward = _best_ms(lambda: renders.append(rendering.render_gaussians(*scene, cam, threads=THREADS).stage_ms),
                            repeats)
         stages = min(renders, key=lambda r: sum(r.values()))
-        both = _best_ms(lambda: (rendering.render_gaussians(*scene, cam, threads=THREADS),
-                              rendering.render_gaussians_backward(*scene, cam, grad_rgb=grad, threads=THREADS)), repeats)
+        # As training runs it: the forward render keeps its state, and the backward pass reuses it.
+        def forward_backward():
+            kept = rendering.render_gaussians(*scene, cam, threads=THREADS, keep_state=True)
+            rendering.render_gaussians_backward(*scene, cam, grad_rgb=grad, threads=THREADS, state=kept.state)
+        both = _best_ms(forward_backward, repeats)
 
         def torch_forward():
             with torch.no_grad():

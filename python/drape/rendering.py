@@ -20,6 +20,7 @@ class RenderedImage:
     intersections: int        # (Gaussian, tile) pairs rasterized
     memory_bytes: int         # working memory used
     stage_ms: dict            # wall time of each stage: project, sort, bin (tile lists), blend
+    state: object = None      # with keep_state: what render_gaussians_backward of the same inputs reuses
 
 
 def _camera_args(camera) -> dict:
@@ -35,33 +36,35 @@ def _sh(sh) -> np.ndarray:
 
 def render_gaussians(means, rotations, scales, opacities, sh, camera, *, background=(0.0, 0.0, 0.0),
                      antialiased: bool = False, occluder_depth=None, near: float = 0.01, threads: int = 0,
-                     memory_limit: int = 8 << 30) -> RenderedImage:
+                     memory_limit: int = 8 << 30, keep_state: bool = False) -> RenderedImage:
     """Renders N Gaussians: means (N, 3), rotations (N, 4) w-x-y-z, scales (N, 3) standard
     deviations, opacities (N,), sh (N, 1|4|9|16, 3) real SH coefficients; `camera` in OpenCV
     convention (docs/ARCHITECTURE.md, "Splat renderer"). `occluder_depth` (height, width) is the
-    camera z of scene meshes (inf where none): Gaussians behind it are hidden."""
+    camera z of scene meshes (inf where none): Gaussians behind it are hidden. With `keep_state`
+    the image carries the state a backward pass of the same inputs reuses."""
     out = _core.render_gaussians(
         np.asarray(means, np.float32), np.asarray(rotations, np.float32), np.asarray(scales, np.float32),
         np.asarray(opacities, np.float32).reshape(-1), _sh(sh), near=near, background=tuple(map(float, background)),
         antialiased=antialiased, occluder_depth=None if occluder_depth is None else np.asarray(occluder_depth, np.float32),
-        threads=threads, memory_limit=memory_limit, **_camera_args(camera))
+        threads=threads, memory_limit=memory_limit, keep_state=keep_state, **_camera_args(camera))
     return RenderedImage(**out)
 
 
 def render_gaussians_backward(means, rotations, scales, opacities, sh, camera, *, grad_rgb=None, grad_alpha=None,
                               grad_depth=None, background=(0.0, 0.0, 0.0), antialiased: bool = False,
                               occluder_depth=None, near: float = 0.01, threads: int = 0,
-                              memory_limit: int = 8 << 30) -> dict:
+                              memory_limit: int = 8 << 30, state=None) -> dict:
     """Gradients of a loss with respect to the Gaussians' parameters, from its gradients with
     respect to the rendered rgb, alpha and expected depth (None: zero). Same arguments as
-    render_gaussians; returns means, rotations, scales, opacities and sh, shaped as given."""
+    render_gaussians; returns means, rotations, scales, opacities and sh, shaped as given.
+    `state` (a forward render's, with keep_state, of these same inputs) spares recomputing it."""
     f32 = lambda a: None if a is None else np.asarray(a, np.float32)
     given = {"means": means, "rotations": rotations, "scales": scales, "opacities": opacities, "sh": sh}
     grads = _core.render_gaussians_backward(
         f32(means), f32(rotations), f32(scales), f32(opacities).reshape(-1), _sh(sh), near=near,
         background=tuple(map(float, background)), antialiased=antialiased, occluder_depth=f32(occluder_depth),
         threads=threads, memory_limit=memory_limit, grad_rgb=f32(grad_rgb), grad_alpha=f32(grad_alpha),
-        grad_depth=f32(grad_depth), **_camera_args(camera))
+        grad_depth=f32(grad_depth), state=state, **_camera_args(camera))
     for name, array in given.items():  # (n, 1) opacities and (n, 3) colours were reshaped on the way in
         grads[name] = grads[name].reshape(np.shape(array))
     return grads

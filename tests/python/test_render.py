@@ -163,3 +163,34 @@ def test_a_render_reports_the_time_of_each_stage():
     assert all(t >= 0 for t in image.stage_ms.values()) and image.stage_ms["blend"] > 0
     assert sum(image.stage_ms.values()) <= wall_ms
 
+
+def test_the_backward_pass_reuses_a_kept_forward_state_exactly():
+    cam = camera()
+    args = scene(n=2000, seed=4)
+    grad = np.random.default_rng(5).standard_normal((cam.height, cam.width, 3)).astype(np.float32)
+    kept = rendering.render_gaussians(*args, cam, threads=1, keep_state=True)
+    assert rendering.render_gaussians(*args, cam).state is None
+    fresh = rendering.render_gaussians_backward(*args, cam, grad_rgb=grad, threads=1)
+    reused = rendering.render_gaussians_backward(*args, cam, grad_rgb=grad, threads=1, state=kept.state)
+    for name in ("means", "rotations", "scales", "opacities", "sh"):
+        np.testing.assert_array_equal(reused[name], fresh[name], err_msg=name)  # one thread: the same order
+    assert np.abs(fresh["means"]).max() > 0
+    # A state of another render is refused, by count and by image size.
+    with pytest.raises(drape.DrapeError, match="another render"):
+        rendering.render_gaussians_backward(*scene(n=1999, seed=4), cam, grad_rgb=grad, state=kept.state)
+    small = camera(width=60, height=40)
+    with pytest.raises(drape.DrapeError, match="another render"):
+        rendering.render_gaussians_backward(*args, small, grad_rgb=grad[:40, :60], state=kept.state)
+
+
+def test_the_autograd_function_gives_the_same_gradients_as_a_fresh_backward_pass():
+    cam = camera()
+    args = scene(n=1500, seed=6)
+    leaves = [torch.from_numpy(a).requires_grad_(True) for a in args]
+    rgb, alpha, depth = splatting.render(*leaves, cam, threads=1)
+    (rgb.sum() + alpha.sum()).backward()
+    fresh = rendering.render_gaussians_backward(*args, cam, grad_rgb=np.ones_like(rgb.detach().numpy()),
+                                                grad_alpha=np.ones_like(alpha.detach().numpy()), threads=1)
+    for leaf, name in zip(leaves, ("means", "rotations", "scales", "opacities", "sh")):
+        np.testing.assert_array_equal(leaf.grad.numpy(), fresh[name], err_msg=name)
+

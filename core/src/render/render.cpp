@@ -103,6 +103,30 @@ Prepared prepare(const GaussianView& gaussians, const PinholeCamera& camera, con
   return p;
 }
 
+}  // namespace
+
+// The forward render's working state, and what it was rendered with (to refuse another's).
+struct RenderState::Data {
+  Prepared prepared;
+  splat::Trace trace;
+  std::vector<float> depth;
+  std::size_t gaussians = 0;
+  int width = 0, height = 0, sh_degree = 0;
+  bool antialiased = false, occluded = false;
+  double near = 0;
+};
+
+RenderState::RenderState() = default;
+RenderState::~RenderState() = default;
+RenderState::RenderState(RenderState&&) noexcept = default;
+RenderState& RenderState::operator=(RenderState&&) noexcept = default;
+
+struct RenderStateAccess {
+  static const RenderState::Data* data(const RenderState& s) { return s.data_.get(); }
+};
+
+namespace {
+
 void check_image_gradient(const std::vector<float>& g, std::size_t size, const char* name) {
   if (!g.empty() && g.size() != size)
     throw Error(std::string("the gradient of ") + name + " must have " + std::to_string(size) + " values, not " +
@@ -114,16 +138,35 @@ void check_image_gradient(const std::vector<float>& g, std::size_t size, const c
 }  // namespace
 
 RenderImage render_gaussians(const GaussianView& gaussians, const PinholeCamera& camera, const RenderOptions& options) {
+  return render_gaussians(gaussians, camera, options, nullptr);
+}
+
+RenderImage render_gaussians(const GaussianView& gaussians, const PinholeCamera& camera, const RenderOptions& options,
+                             RenderState* keep) {
   Prepared p = prepare(gaussians, camera, options, 0);
+  const std::size_t pixels = std::size_t(camera.width) * camera.height;
+  splat::Trace trace;
+  if (keep) trace = {std::vector<float>(pixels), std::vector<std::uint32_t>(pixels)};
   const auto start = Clock::now();
-  splat::rasterize(p.projected, p.bins, camera, options, p.threads, p.image);
+  splat::rasterize(p.projected, p.bins, camera, options, p.threads, p.image, keep ? &trace : nullptr);
   p.image.stage_ms.blend = milliseconds(start, Clock::now());
-  return std::move(p.image);
+  if (!keep) return std::move(p.image);
+  RenderImage image = std::move(p.image);
+  auto data = std::make_unique<RenderState::Data>();
+  data->depth = image.depth;
+  data->prepared = std::move(p);
+  data->trace = std::move(trace);
+  data->gaussians = gaussians.size(), data->sh_degree = gaussians.sh_degree;
+  data->width = camera.width, data->height = camera.height;
+  data->antialiased = options.antialiased, data->occluded = !options.occluder_depth.empty(), data->near = camera.near;
+  keep->data_ = std::move(data);
+  return image;
 }
 
 GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const PinholeCamera& camera,
                                             const RenderOptions& options, const std::vector<float>& d_rgb,
-                                            const std::vector<float>& d_alpha, const std::vector<float>& d_depth) {
+                                            const std::vector<float>& d_alpha, const std::vector<float>& d_depth,
+                                            const RenderState* forward) {
   const std::size_t pixels = std::size_t(std::max(0, camera.width)) * std::max(0, camera.height);
   check_image_gradient(d_rgb, 3 * pixels, "rgb");
   check_image_gradient(d_alpha, pixels, "alpha");
@@ -132,16 +175,36 @@ GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const
   const int threads = thread_count(options.threads);
   const std::size_t extra = sizeof(float) * (std::size_t(threads) * splat::kProjectedGrads + 11 +
                                              3 * std::size_t(gaussians.coefficients()));
-  Prepared p = prepare(gaussians, camera, options, extra);
-  splat::Trace trace{std::vector<float>(pixels), std::vector<std::uint32_t>(pixels)};
-  splat::rasterize(p.projected, p.bins, camera, options, p.threads, p.image, &trace);
+  const RenderState::Data* kept = forward ? RenderStateAccess::data(*forward) : nullptr;
+  if (forward && !kept) throw Error("the render state holds no forward render");
+  if (kept && (kept->gaussians != gaussians.size() || kept->sh_degree != gaussians.sh_degree ||
+               kept->width != camera.width || kept->height != camera.height || kept->antialiased != options.antialiased ||
+               kept->occluded != !options.occluder_depth.empty() || kept->near != camera.near))
+    throw Error("the render state is of another render (" + std::to_string(kept->gaussians) + " Gaussians at " +
+                std::to_string(kept->width) + " x " + std::to_string(kept->height) + "), not of these inputs");
+  Prepared computed;
+  splat::Trace computed_trace;
+  if (!kept) {
+    computed = prepare(gaussians, camera, options, extra);
+    computed_trace = {std::vector<float>(pixels), std::vector<std::uint32_t>(pixels)};
+    splat::rasterize(computed.projected, computed.bins, camera, options, computed.threads, computed.image,
+                     &computed_trace);
+  } else {  // the arrays the gradients are pulled back through
+    check_sizes(gaussians);
+    check_options(camera, options);
+  }
+  const Prepared& p = kept ? kept->prepared : computed;
+  const splat::Trace& trace = kept ? kept->trace : computed_trace;
+  RenderImage depth_only;
+  const RenderImage& image = kept ? depth_only : computed.image;
+  if (kept) depth_only.depth = kept->depth, depth_only.memory_bytes = p.image.memory_bytes;
   GaussianGradients out;
   std::size_t buffers = 0;
   const std::vector<float> projected_grads = splat::rasterize_backward(
-      p.projected, p.bins, camera, options, p.threads, p.image, trace, d_rgb.empty() ? nullptr : d_rgb.data(),
+      p.projected, p.bins, camera, options, threads, image, trace, d_rgb.empty() ? nullptr : d_rgb.data(),
       d_alpha.empty() ? nullptr : d_alpha.data(), d_depth.empty() ? nullptr : d_depth.data(), buffers);
-  splat::project_backward(gaussians, camera, options.antialiased, p.projected, projected_grads, p.threads, out);
-  out.memory_bytes = p.image.memory_bytes + buffers + pixels * 2 * sizeof(float) +
+  splat::project_backward(gaussians, camera, options.antialiased, p.projected, projected_grads, threads, out);
+  out.memory_bytes = (kept ? depth_only.memory_bytes : image.memory_bytes) + buffers + pixels * 2 * sizeof(float) +
                      sizeof(float) * (gaussians.size() * 11 + gaussians.sh.size());
   return out;
 }

@@ -26,9 +26,9 @@ class RenderGaussians(torch.autograd.Function):
     @staticmethod
     def forward(ctx, means, rotations, scales, opacities, sh, camera, settings):
         arrays = [t.detach().float().cpu().numpy() for t in (means, rotations, scales, opacities, sh)]
-        out = rendering.render_gaussians(*arrays, camera, **settings)
+        out = rendering.render_gaussians(*arrays, camera, keep_state=True, **settings)
         ctx.save_for_backward(means, rotations, scales, opacities, sh)  # autograd notices in-place edits
-        ctx.camera, ctx.settings = camera, settings
+        ctx.camera, ctx.settings, ctx.state = camera, settings, out.state  # the backward reuses the projection
         return tuple(torch.from_numpy(a).to(means.device) for a in (out.rgb, out.alpha, out.depth))
 
     @staticmethod
@@ -37,7 +37,9 @@ class RenderGaussians(torch.autograd.Function):
         np_or_none = lambda g: None if g is None else g.detach().float().cpu().numpy()
         grads = rendering.render_gaussians_backward(*(np_or_none(t) for t in inputs), ctx.camera,
                                                     grad_rgb=np_or_none(grad_rgb), grad_alpha=np_or_none(grad_alpha),
-                                                    grad_depth=np_or_none(grad_depth), **ctx.settings)
+                                                    grad_depth=np_or_none(grad_depth), state=ctx.state,
+                                                    **ctx.settings)
+        ctx.state = None
         names = ("means", "rotations", "scales", "opacities", "sh")
         return (*(torch.from_numpy(grads[k]).to(t.device, t.dtype) for k, t in zip(names, inputs)), None, None)
 

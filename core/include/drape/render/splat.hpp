@@ -14,6 +14,7 @@
 #include <Eigen/Core>
 #include <cstddef>
 #include <span>
+#include <memory>
 #include <vector>
 
 namespace drape {
@@ -94,6 +95,27 @@ inline RenderImage render_gaussians(const GaussianCloud& gaussians, const Pinhol
   return render_gaussians(gaussians.view(), camera, options);
 }
 
+// What a forward render keeps for the backward pass of the same inputs: the projection, the tile
+// lists and each pixel's trace, so that render_gaussians_backward need not compute them again
+// (training renders every view forward and then backward).
+class RenderState {
+ public:
+  RenderState();
+  ~RenderState();
+  RenderState(RenderState&&) noexcept;
+  RenderState& operator=(RenderState&&) noexcept;
+  struct Data;
+
+ private:
+  friend RenderImage render_gaussians(const GaussianView&, const PinholeCamera&, const RenderOptions&, RenderState*);
+  friend struct RenderStateAccess;
+  std::unique_ptr<Data> data_;
+};
+
+// As above, keeping the state in `keep` (null: nothing kept).
+RenderImage render_gaussians(const GaussianView& gaussians, const PinholeCamera& camera, const RenderOptions& options,
+                             RenderState* keep);
+
 struct GaussianGradients {
   std::vector<float> means, rotations, scales, opacities, sh;  // shaped as GaussianCloud's
   std::size_t memory_bytes = 0;  // working memory of the backward pass (per-thread buffers included)
@@ -103,10 +125,12 @@ struct GaussianGradients {
 // (height x width x 3, height x width, height x width; an empty one counts as zero). The
 // median depth is piecewise constant and passes no gradient; nor do clamped alphas (0.99) or
 // colour channels (at 0). Rotations get the gradient of the quaternion as given (its norm
-// included). The forward pass is recomputed, so nothing needs keeping between the calls.
+// included). The forward pass is recomputed unless `forward` holds the state of a forward render
+// of these same inputs (a state of another render, by count, size or options, is an Error).
 GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const PinholeCamera& camera,
                                             const RenderOptions& options, const std::vector<float>& d_rgb,
-                                            const std::vector<float>& d_alpha, const std::vector<float>& d_depth);
+                                            const std::vector<float>& d_alpha, const std::vector<float>& d_depth,
+                                            const RenderState* forward = nullptr);
 inline GaussianGradients render_gaussians_backward(const GaussianCloud& gaussians, const PinholeCamera& camera,
                                                    const RenderOptions& options, const std::vector<float>& d_rgb,
                                                    const std::vector<float>& d_alpha,
