@@ -2,6 +2,7 @@
 #include <pybind11/stl.h>
 
 #include "bindings.hpp"
+#include "drape/avatar/decoder.hpp"
 #include "drape/common/isa.hpp"
 #include "drape/dynamics/dense_kernel.hpp"
 #include "drape/render/splat.hpp"
@@ -23,6 +24,7 @@ void bind_system(py::module_& m) {
         py::dict kernels;
         kernels["splat blending"] = blend_path();
         kernels["dense layers (dynamics)"] = dense_layers_path();
+        kernels["decoder loops"] = decoder_loops_path();
         d["kernels"] = kernels;
         return d;
       },

@@ -30,4 +30,4 @@ foreach(isa IN LISTS DRAPE_KERNEL_ISAS)
   list(APPEND DRAPE_KERNEL_OBJECTS "${isa}=$<JOIN:$<TARGET_OBJECTS:drape_kernels_${isa}>,$<COMMA>${isa}=>")
 endforeach()
 add_test(NAME KernelObjects.DefineNothingOutsideTheirNamespace
-         COMMAND ${Python_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_kernel_objects.py ${CMAKE_NM} ${DRAPE_KERNEL_OBJECTS})
+         COMMAND ${Python_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_kernel_objects.py ${CMAKE_NM} ${CMAKE_READELF} ${DRAPE_KERNEL_OBJECTS})

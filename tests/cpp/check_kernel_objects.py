@@ -3,16 +3,17 @@
 An inline function or template instantiated in such an object (Eigen's, the standard library's)
 is a weak symbol the linker may keep for the whole library: a copy compiled for AVX-512 would
 then run on a CPU without it. In the build's own namespace (kernel_avx2, ...) nothing else can
-define the same name. Usage: check_kernel_objects.py NM ISA=OBJECT[,ISA=OBJECT...]... (CMake passes each
+define the same name. Nor may such an object run code when the library loads.
+
+Usage: check_kernel_objects.py NM READELF ISA=OBJECT[,ISA=OBJECT...]... (CMake passes each
 kernel build's objects).
 """
 import subprocess
 import sys
 
 
-def offending(nm: str, isa: str, obj: str) -> list[str]:
+def offending(nm: str, readelf: str, isa: str, obj: str) -> list[str]:
     out = subprocess.run([nm, "--defined-only", "--demangle", obj], capture_output=True, text=True, check=True).stdout
-    own = [f"kernel_{isa}::"] + (["drape::amx::"] if isa == "amx" else [])
     bad = []
     for line in out.splitlines():
         parts = line.split(maxsplit=2)
@@ -21,18 +22,25 @@ def offending(nm: str, isa: str, obj: str) -> list[str]:
         kind, name = parts[1], parts[2]
         if kind.islower() and kind not in "uvw":  # local to the object
             continue
-        if not any(name.startswith(o) or f"::{o}" in name for o in own):
+        # The AMX build's entry points live in drape::amx, which the core's own code also sees:
+        # there only its functions (strong text symbols), nothing inline that could be shared.
+        ours = f"::kernel_{isa}::" in name or name.startswith(f"kernel_{isa}::") or (
+            isa == "amx" and name.startswith("drape::amx::") and kind == "T")
+        if not ours:
             bad.append(f"{kind} {name}")
+    # Code run when the library loads (a dynamic initializer) runs on every CPU.
+    sections = subprocess.run([readelf, "-S", "-W", obj], capture_output=True, text=True, check=True).stdout
+    bad += [f"section {s}" for s in (".init_array", ".ctors") if s in sections]
     return bad
 
 
 def main() -> int:
-    nm = sys.argv[1]
-    pairs = [p for arg in sys.argv[2:] for p in arg.split(",") if p]
+    nm, readelf = sys.argv[1], sys.argv[2]
+    pairs = [p for arg in sys.argv[3:] for p in arg.split(",") if p]
     failed = False
     for pair in pairs:
         isa, obj = pair.split("=", 1)
-        for symbol in offending(nm, isa, obj):
+        for symbol in offending(nm, readelf, isa, obj):
             print(f"{obj} ({isa}): defines {symbol}")
             failed = True
     print(f"{len(pairs)} kernel objects checked")

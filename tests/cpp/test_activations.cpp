@@ -43,6 +43,19 @@ TEST(Activations, SoftplusMatchesLog1pExpInDoublePrecision) {
   });
 }
 
+// A NaN from a broken network stays NaN, so the rollout's finiteness check sees it (a clamp
+// written with comparisons would turn it into a tiny mass).
+TEST(Activations, NaNStaysNaN) {
+  drape::test::for_each_isa([](drape::Isa) {
+    for (Activation act : {Activation::kGelu, Activation::kSoftplus}) {
+      std::vector<float> x(32, std::nanf(""));
+      x[1] = 1.0f;
+      drape::activate(act, x.data(), x.size());
+      EXPECT_TRUE(std::isnan(x[0]) && std::isnan(x[31]) && std::isfinite(x[1])) << int(act);
+    }
+  });
+}
+
 TEST(Activations, NoneLeavesTheValuesAndOddLengthsAreRefused) {
   std::vector<float> x = points(-3.0f, 3.0f, 41), y = x;
   drape::activate(Activation::kNone, y.data(), y.size());

@@ -49,7 +49,12 @@ SCRIPT = textwrap.dedent("""
         antialiased=False, occluder_depth=None, threads=2, memory_limit=1 << 30,
         K=np.array([[100.0, 0, 60], [0, 100.0, 45], [0, 0, 1]]),
         world_to_camera=np.array([[1.0, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 4], [0, 0, 0, 1]]), width=120, height=90)
-    np.savez(out + ".npz", one=one.z, many=many.z, rgb=image["rgb"], alpha=image["alpha"])
+    # The shipped avatar's decoder (its elementwise loops are dispatched too), one frame.
+    config = json.loads(drape.load(sys.argv[3]).gaussians.model.config_json)
+    decoder = _core.AvatarDecoder(drape.load(sys.argv[3]).gaussians.model)
+    pose = (np.random.default_rng(3).standard_normal(6 * config["joints"]) * 0.3).astype(np.float32)
+    maps = decoder.run(pose, np.zeros(config["latent_dim"], np.float32), threads=2, stages=False)["maps"]
+    np.savez(out + ".npz", one=one.z, many=many.z, rgb=image["rgb"], alpha=image["alpha"], maps=maps)
     with open(out + ".json", "w") as f:
         json.dump(_core.system(), f)
 """)
@@ -72,18 +77,26 @@ def emulate(unpacked, cpu: str, *args: str) -> subprocess.CompletedProcess:
                           timeout=600)
 
 
-def test_the_emulator_stops_an_instruction_the_cpu_lacks(unpacked):
-    # vpxord zmm0, zmm0, zmm0; ret: AVX-512, which no Haswell has.
-    code = textwrap.dedent("""
-        import ctypes, mmap
-        page = mmap.mmap(-1, 4096, prot=mmap.PROT_READ | mmap.PROT_WRITE | mmap.PROT_EXEC)
-        page.write(bytes([0x62, 0xF1, 0xFD, 0x48, 0xEF, 0xC0, 0xC3]))
-        address = ctypes.addressof(ctypes.c_char.from_buffer(page))
-        ctypes.CFUNCTYPE(None)(address)()
-        print("ran")
-    """)
-    r = emulate(unpacked, "Haswell", "-c", code)
-    assert r.returncode == -signal.SIGILL and "ran" not in r.stdout, (r.returncode, r.stderr[-500:])
+# Machine code that runs one instruction and returns.
+RUN_CODE = textwrap.dedent("""
+    import ctypes, mmap, sys
+    page = mmap.mmap(-1, 4096, prot=mmap.PROT_READ | mmap.PROT_WRITE | mmap.PROT_EXEC)
+    page.write(bytes.fromhex(sys.argv[1]))
+    ctypes.CFUNCTYPE(None)(ctypes.addressof(ctypes.c_char.from_buffer(page)))()
+    print("ran")
+""")
+VPXORD_ZMM = "62f1fd48efc0c3"  # vpxord zmm0, zmm0, zmm0; ret (AVX-512)
+VFMADD_YMM = "c4e27db8c0c3"    # vfmadd231ps ymm0, ymm0, ymm0; ret (FMA on ymm: x86-64-v3)
+
+
+@pytest.mark.parametrize("cpu, code, runs", [("Haswell", VPXORD_ZMM, False), ("Nehalem", VFMADD_YMM, False),
+                                             ("Haswell", VFMADD_YMM, True)])
+def test_the_emulated_cpu_runs_only_its_own_instructions(unpacked, cpu, code, runs):
+    r = emulate(unpacked, cpu, "-c", RUN_CODE, code)
+    if runs:
+        assert r.returncode == 0 and "ran" in r.stdout, r.stderr[-500:]
+    else:
+        assert r.returncode == -signal.SIGILL and "ran" not in r.stdout, (r.returncode, r.stderr[-500:])
 
 
 @pytest.mark.parametrize("cpu, path", [("Haswell", "avx2"), ("Nehalem", "portable")])
@@ -91,7 +104,8 @@ def test_the_zip_runs_on_an_older_cpu_with_its_best_path(unpacked, example_path,
     if path not in drape._core.system()["cpu_paths"]:
         pytest.skip(f"this CPU has no {path} path to compare with")
     out = tmp_path / cpu
-    r = emulate(unpacked, cpu, str(unpacked / "emulated.py"), str(out), str(example_path))
+    avatar = str(ROOT / "examples" / "drape-avatar.glb")
+    r = emulate(unpacked, cpu, str(unpacked / "emulated.py"), str(out), str(example_path), avatar)
     assert r.returncode == 0, r.stderr[-2000:]
     system = json.loads(out.with_suffix(".json").read_text())
     assert system["cpu_path"] == path and system["build_arch"] == "x86-64-v2"
@@ -99,9 +113,12 @@ def test_the_zip_runs_on_an_older_cpu_with_its_best_path(unpacked, example_path,
     emulated = np.load(out.with_suffix(".npz"))
     # The same module on this CPU, forced to the same path.
     native_out = tmp_path / "native"
-    subprocess.run([sys.executable, str(unpacked / "emulated.py"), str(native_out), str(example_path)], check=True,
+    subprocess.run([sys.executable, str(unpacked / "emulated.py"), str(native_out), str(example_path), avatar], check=True,
                    env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(unpacked / "drape_blender"), "DRAPE_ISA": path})
     native = np.load(native_out.with_suffix(".npz"))
-    for name in ("one", "many", "rgb", "alpha"):
-        np.testing.assert_array_equal(emulated[name], native[name], err_msg=name)
-    assert np.abs(emulated["one"]).max() > 0 and emulated["alpha"].max() > 0.3
+    for name in ("one", "many", "rgb", "alpha", "maps"):
+        if cpu == "Haswell":
+            np.testing.assert_array_equal(emulated[name], native[name], err_msg=name)
+        else:  # glibc's libm takes its SSE2 versions there (logf in the blend's reach), FMA ones here
+            np.testing.assert_allclose(emulated[name], native[name], rtol=1e-5, atol=1e-6, err_msg=name)
+    assert np.abs(emulated["one"]).max() > 0 and emulated["alpha"].max() > 0.3 and np.abs(emulated["maps"]).max() > 0

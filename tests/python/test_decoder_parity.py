@@ -65,6 +65,7 @@ def _close(core, ref, name, tol=1e-4):
 
 @pytest.mark.parametrize("name", ["tiny", "small"])
 def test_every_stage_matches_pytorch(name, isa):
+    assert _core.system()["kernels"]["decoder loops"] == ("avx512" if isa == "amx" else isa)
     config = preset(name, joints=5)
     model, core = _pair(config, seed=1)
     g = torch.Generator().manual_seed(2)

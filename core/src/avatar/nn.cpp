@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "../common/parallel.hpp"
+#include "drape/avatar/decoder.hpp"
 #include "drape/common/isa.hpp"
 #include "drape/error.hpp"
 #include "nn_kernels.hpp"
@@ -23,20 +24,25 @@ namespace kernel_avx512 { extern const Kernels kernels; }
 
 namespace {
 
-// The elementwise kernels of the process's instruction-set path (AMX's are AVX-512's). Asked
-// on worker threads too, so a bad DRAPE_ISA reads as the portable path here.
-const Kernels& kernels() {
+// The elementwise kernels of the process's instruction-set path (AMX's are AVX-512's), and the
+// path they were built for. Asked on worker threads too, so a bad DRAPE_ISA reads as the
+// portable path here.
+const Kernels& kernels(Isa* built = nullptr) {
   Isa isa = Isa::kPortable;
   try {
     isa = active_isa();
   } catch (const Error&) {
   }
+  Isa got = Isa::kPortable;
+  const Kernels* k = &kernel_portable::kernels;
 #ifdef DRAPE_X86_KERNELS
-  if (isa >= Isa::kAvx512) return kernel_avx512::kernels;
-  if (isa == Isa::kAvx2) return kernel_avx2::kernels;
+  if (isa >= Isa::kAvx512)
+    got = Isa::kAvx512, k = &kernel_avx512::kernels;
+  else if (isa == Isa::kAvx2)
+    got = Isa::kAvx2, k = &kernel_avx2::kernels;
 #endif
-  (void)isa;
-  return kernel_portable::kernels;
+  if (built) *built = got;
+  return *k;
 }
 
 constexpr long kRowBlock = 256;  // rows of an attention task
@@ -283,3 +289,13 @@ Matrix upsample2x(const Matrix& x, int height, int width, int threads) {
 }
 
 }  // namespace drape::nn
+
+namespace drape {
+
+const char* decoder_loops_path() {
+  Isa built;
+  nn::kernels(&built);
+  return isa_name(built);
+}
+
+}  // namespace drape

@@ -18,16 +18,17 @@ constexpr const char* kNames[] = {"portable", "avx2", "avx512", "amx"};
 
 Isa detect() {
 #if defined(__x86_64__)
+  // Each path's kernels are built for a whole level (-march=x86-64-v3, -v4), so the CPU must
+  // have all of it: the compiler may use BMI2 or MOVBE wherever it sees fit.
   __builtin_cpu_init();
-  if (!(__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))) return Isa::kPortable;
-  if (!(__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512cd") &&
-        __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq") &&
-        __builtin_cpu_supports("avx512vl")))
-    return Isa::kAvx2;
+  if (!__builtin_cpu_supports("x86-64-v3")) return Isa::kPortable;
+  if (!__builtin_cpu_supports("x86-64-v4")) return Isa::kAvx2;
 #if defined(__linux__)
   // Linux hands out AMX's tile state only on request; it refuses where the CPU has no AMX.
   constexpr long kArchReqXcompPerm = 0x1023, kXfeatureXtiledata = 18;
-  if (syscall(SYS_arch_prctl, kArchReqXcompPerm, kXfeatureXtiledata) == 0) return Isa::kAmx;
+  if (__builtin_cpu_supports("amx-bf16") && __builtin_cpu_supports("avx512bf16") &&
+      syscall(SYS_arch_prctl, kArchReqXcompPerm, kXfeatureXtiledata) == 0)
+    return Isa::kAmx;
 #endif
   return Isa::kAvx512;
 #else

@@ -43,8 +43,8 @@ inline void store(float* p, F v) { __builtin_memcpy(p, &v, sizeof v); }
 // x - 0 is x for every x (x + 0 is not, for -0), so the subtraction folds to a broadcast.
 inline F splat(float x) { return x - F{}; }
 
-// a * b + c, rounded once where the build has the instruction (and twice where it does not:
-// left to the compiler, contraction could differ between the kernel's instantiations).
+// a * b + c, rounded once where the build has the instruction. Without it (x86-64-v2) it is
+// rounded twice; on arm64, where GCC contracts a * b + c by default, once.
 inline F fma(F a, F b, F c) {
 #if defined(__AVX512F__)
   return _mm512_fmadd_ps(a, b, c);
@@ -60,10 +60,10 @@ inline F abs(F a) { return F(U(a) & 0x7FFFFFFFu); }
 // Round to the nearest integer, for |x| < 2^22 (adding and taking away 1.5 * 2^23).
 inline F round(F x) { return (x + 12582912.0f) - 12582912.0f; }
 
-// e^x within 2 ulp for x in [-87, 88] (clamped to it): x = n ln 2 + r, |r| <= ln 2 / 2
-// (Cody-Waite), Cephes' degree-7 polynomial for e^r, 2^n put in the exponent bits.
-inline F exp(F x) {
-  x = min(max(x, splat(-87.0f)), splat(88.0f));
+// e^x within 2 ulp for x in [-87, 88] (clamped to it; NaN stays NaN): x = n ln 2 + r,
+// |r| <= ln 2 / 2 (Cody-Waite), Cephes' degree-7 polynomial for e^r, 2^n put in the exponent.
+inline F exp(F given) {
+  const F x = min(max(given, splat(-87.0f)), splat(88.0f));  // NaN compares false: clamped here
   const F n = round(x * 1.44269504088896341f);
   const F r = fma(n, splat(2.12194440e-4f), fma(n, splat(-0.693359375f), x));
   F p = splat(1.9875691500e-4f);
@@ -74,10 +74,11 @@ inline F exp(F x) {
   p = fma(p, r, splat(5.0000001201e-1f));
   p = fma(p * r, r, r) + 1.0f;
   const I n_int = __builtin_convertvector(n, I);
-  return p * F((n_int + 127) << 23);
+  const F e = p * F((n_int + 127) << 23);
+  return given != given ? given : e;
 }
 
-// ln x for positive normal x within 2 ulp: x = m 2^e with m in [sqrt(1/2), sqrt 2), Cephes'
+// ln x for positive normal x within 2 ulp (callers keep to those): x = m 2^e with m in [sqrt(1/2), sqrt 2), Cephes'
 // polynomial for ln(1 + f), f = m - 1.
 inline F log(F x) {
   const I bits = I(x);

@@ -41,7 +41,7 @@ inline F softplus(F x) {
   const F ratio = simd::log(w) * u / (w - 1.0f);
   const F log1p_u = w == 1.0f ? u : ratio;
   const F small = simd::max(x, splat(0.0f)) + log1p_u;
-  return x > 20.0f ? x : small;
+  return (x > 20.0f) | (x != x) ? x : small;  // NaN stays NaN, so the rollout's check sees it
 }
 
 inline F apply(Activation act, F v) {

@@ -42,4 +42,8 @@ class AvatarDecoder {
   MatrixRM output_queries_;      // Q_out W'_Q + b: the same for every input
 };
 
+// The instruction-set path the decoder's elementwise loops take in this process (its matrix
+// products run on OpenBLAS, which picks its own kernels).
+const char* decoder_loops_path();
+
 }  // namespace drape

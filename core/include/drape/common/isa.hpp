@@ -12,9 +12,9 @@ enum class Isa { kPortable = 0, kAvx2 = 1, kAvx512 = 2, kAmx = 3 };
 const char* isa_name(Isa isa);
 // Throws drape::Error listing the names.
 Isa isa_from_name(const std::string& name);
-// The best path this CPU allows: AVX2 with FMA; AVX-512 F, CD, BW, DQ and VL; AMX where, on top
-// of those, Linux grants the tile state (it refuses where the CPU has no AMX). The portable path
-// needs x86-64-v2 (SSE4.2), as the rest of any Drape build does.
+// The best path this CPU allows: x86-64-v3 (AVX2, FMA, BMI2...); x86-64-v4 (AVX-512 F, CD, BW,
+// DQ and VL); AMX where, on top of those, the CPU has AMX-BF16 and AVX512-BF16 and Linux grants
+// the tile state. The portable path needs x86-64-v2 (SSE4.2), as the rest of any Drape build does.
 Isa cpu_isa();
 // cpu_isa(), or the path DRAPE_ISA names when it is set (read once; an unknown name or a path
 // this CPU lacks is an Error at first use).
