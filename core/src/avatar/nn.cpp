@@ -28,7 +28,7 @@ namespace {
 // path they were built for. Asked on worker threads too, so a bad DRAPE_ISA reads as the
 // portable path here.
 const Kernels& kernels(Isa* built = nullptr) {
-  Isa isa = Isa::kPortable;
+  [[maybe_unused]] Isa isa = Isa::kPortable;
   try {
     isa = active_isa();
   } catch (const Error&) {
