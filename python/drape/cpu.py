@@ -1,5 +1,6 @@
 """The CPU check made before the compiled core loads: the core is built for x86-64-v2, and on an
 older CPU its first such instruction would kill the process with no message."""
+import os
 import platform
 
 # x86-64-v2 as /proc/cpuinfo names its features: CMPXCHG16B, LAHF/SAHF, POPCNT, SSE3, SSSE3,
@@ -18,8 +19,9 @@ def missing_x86_64_v2(cpuinfo: str) -> list[str]:
 
 def check_cpu() -> None:
     """Raises ImportError naming what an x86-64 CPU older than x86-64-v2 lacks (Linux only:
-    elsewhere, or where /proc/cpuinfo cannot be read, nothing is checked)."""
-    if platform.machine() not in ("x86_64", "AMD64"):
+    elsewhere, or where /proc/cpuinfo cannot be read, nothing is checked). Some virtual machines'
+    CPU models hide features their host has: DRAPE_SKIP_CPU_CHECK=1 skips the check."""
+    if platform.machine() not in ("x86_64", "AMD64") or os.environ.get("DRAPE_SKIP_CPU_CHECK") == "1":
         return
     try:
         with open("/proc/cpuinfo") as f:
@@ -28,4 +30,5 @@ def check_cpu() -> None:
         return
     if missing:
         raise ImportError("Drape's compiled core needs an x86-64-v2 CPU (Intel from 2008, AMD from 2011); "
-                          f"this one lacks {', '.join(missing)}")
+                          f"this one lacks {', '.join(missing)} (a virtual machine's CPU model may hide them: "
+                          "DRAPE_SKIP_CPU_CHECK=1 skips this check)")

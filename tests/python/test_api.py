@@ -227,7 +227,7 @@ def test_an_x86_64_cpu_older_than_v2_is_named_before_the_core_loads():
     from drape import cpu
     flags = "flags\t\t: fpu sse sse2 " + " ".join(cpu.X86_64_V2)
     assert cpu.missing_x86_64_v2(f"processor : 0\n{flags}\n") == []
-    core2 = "flags\t\t: fpu sse sse2 pni ssse3 cx16 lahf_lm"  # a Core 2: no SSE4.1, SSE4.2, POPCNT
+    core2 = "flags\t\t: fpu sse sse2 pni ssse3 cx16 lahf_lm"  # a first Core 2 (Merom): no SSE4.1, SSE4.2, POPCNT
     assert cpu.missing_x86_64_v2(core2) == ["popcnt", "sse4_1", "sse4_2"]
     assert cpu.missing_x86_64_v2("no flags here") == []
     cpu.check_cpu()  # this machine runs the core

@@ -181,6 +181,16 @@ def test_the_backward_pass_reuses_a_kept_forward_state_exactly():
     small = camera(width=60, height=40)
     with pytest.raises(drape.DrapeError, match="another render"):
         rendering.render_gaussians_backward(*args, small, grad_rgb=grad[:40, :60], state=kept.state)
+    # ... by camera (the same size, moved) and by occluders.
+    moved = camera(z=4.5)
+    with pytest.raises(drape.DrapeError, match="another render"):
+        rendering.render_gaussians_backward(*args, moved, grad_rgb=grad, state=kept.state)
+    wall = np.full((cam.height, cam.width), 4.0, np.float32)
+    with pytest.raises(drape.DrapeError, match="another render"):
+        rendering.render_gaussians_backward(*args, cam, grad_rgb=grad, occluder_depth=wall, state=kept.state)
+    walled = rendering.render_gaussians(*args, cam, occluder_depth=wall, keep_state=True)
+    with pytest.raises(drape.DrapeError, match="another render"):
+        rendering.render_gaussians_backward(*args, cam, grad_rgb=grad, occluder_depth=wall + 1, state=walled.state)
 
 
 def test_the_autograd_function_gives_the_same_gradients_as_a_fresh_backward_pass():

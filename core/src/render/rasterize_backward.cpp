@@ -34,13 +34,14 @@ std::vector<float> rasterize_backward(const Projected& p, const TileBins& bins, 
     for (std::size_t i = chunk * 4096; i < std::min(n, (chunk + 1) * 4096); ++i) min_power[i] = -reach_of(p.opacity[i]);
   });
   memory_bytes = (std::size_t(workers) * kProjectedGrads + 1) * n * sizeof(float);
+  std::vector<std::vector<Fragment>> gathered{std::size_t(workers)};  // per worker, for this call only
   parallel_for(tiles, workers, [&](std::size_t tile, int worker) {
     float* grads = per_thread[std::size_t(worker)].data();
     const int x0 = int(tile % bins.tiles_x) * kTile, y0 = int(tile / bins.tiles_x) * kTile;
     // The tile's fragments gathered in list order: every pixel walks the list, and reading the
     // Gaussians' fields where they lie (scattered over the whole scene) cost most of the time.
     const std::uint32_t first = bins.offsets[tile], count = bins.offsets[tile + 1] - first;
-    thread_local std::vector<Fragment> local;
+    std::vector<Fragment>& local = gathered[std::size_t(worker)];
     local.resize(count);
     for (std::uint32_t k = 0; k < count; ++k) {
       const std::uint32_t i = bins.ids[first + k];
@@ -98,6 +99,7 @@ std::vector<float> rasterize_backward(const Projected& p, const TileBins& bins, 
         }
       }
   });
+  for (const auto& g : gathered) memory_bytes += g.capacity() * sizeof(Fragment);
   for (std::size_t t = 1; t < per_thread.size(); ++t)
     for (std::size_t k = 0; k < per_thread[0].size(); ++k) per_thread[0][k] += per_thread[t][k];
   return std::move(per_thread[0]);

@@ -111,9 +111,18 @@ struct RenderState::Data {
   splat::Trace trace;
   std::vector<float> depth;
   std::size_t gaussians = 0;
-  int width = 0, height = 0, sh_degree = 0;
-  bool antialiased = false, occluded = false;
-  double near = 0;
+  int sh_degree = 0;
+  PinholeCamera camera;
+  bool antialiased = false;
+  std::vector<float> occluder_depth;
+  // The same render: everything the kept projection, lists and trace depend on but the
+  // Gaussians' values (which the autograd function's saved tensors guard).
+  bool matches(const GaussianView& g, const PinholeCamera& c, const RenderOptions& o) const {
+    return gaussians == g.size() && sh_degree == g.sh_degree && camera.width == c.width && camera.height == c.height &&
+           camera.fx == c.fx && camera.fy == c.fy && camera.cx == c.cx && camera.cy == c.cy && camera.near == c.near &&
+           camera.world_to_camera == c.world_to_camera && antialiased == o.antialiased &&
+           occluder_depth == o.occluder_depth;
+  }
 };
 
 RenderState::RenderState() = default;
@@ -157,8 +166,8 @@ RenderImage render_gaussians(const GaussianView& gaussians, const PinholeCamera&
   data->prepared = std::move(p);
   data->trace = std::move(trace);
   data->gaussians = gaussians.size(), data->sh_degree = gaussians.sh_degree;
-  data->width = camera.width, data->height = camera.height;
-  data->antialiased = options.antialiased, data->occluded = !options.occluder_depth.empty(), data->near = camera.near;
+  data->camera = camera;
+  data->antialiased = options.antialiased, data->occluder_depth = options.occluder_depth;
   keep->data_ = std::move(data);
   return image;
 }
@@ -177,11 +186,10 @@ GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const
                                              3 * std::size_t(gaussians.coefficients()));
   const RenderState::Data* kept = forward ? RenderStateAccess::data(*forward) : nullptr;
   if (forward && !kept) throw Error("the render state holds no forward render");
-  if (kept && (kept->gaussians != gaussians.size() || kept->sh_degree != gaussians.sh_degree ||
-               kept->width != camera.width || kept->height != camera.height || kept->antialiased != options.antialiased ||
-               kept->occluded != !options.occluder_depth.empty() || kept->near != camera.near))
+  if (kept && !kept->matches(gaussians, camera, options))
     throw Error("the render state is of another render (" + std::to_string(kept->gaussians) + " Gaussians at " +
-                std::to_string(kept->width) + " x " + std::to_string(kept->height) + "), not of these inputs");
+                std::to_string(kept->camera.width) + " x " + std::to_string(kept->camera.height) +
+                ", or another camera, occluders or antialiasing), not of these inputs");
   Prepared computed;
   splat::Trace computed_trace;
   if (!kept) {
@@ -189,9 +197,13 @@ GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const
     computed_trace = {std::vector<float>(pixels), std::vector<std::uint32_t>(pixels)};
     splat::rasterize(computed.projected, computed.bins, camera, options, computed.threads, computed.image,
                      &computed_trace);
-  } else {  // the arrays the gradients are pulled back through
+  } else {  // the arrays the gradients are pulled back through, and the backward's own memory
     check_sizes(gaussians);
     check_options(camera, options);
+    if (extra * gaussians.size() > options.memory_limit)
+      throw Error("the backward pass of " + std::to_string(gaussians.size()) + " Gaussians needs " +
+                  std::to_string((extra * gaussians.size()) >> 20) + " MiB of working memory, more than the limit of " +
+                  std::to_string(options.memory_limit >> 20) + " MiB");
   }
   const Prepared& p = kept ? kept->prepared : computed;
   const splat::Trace& trace = kept ? kept->trace : computed_trace;

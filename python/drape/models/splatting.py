@@ -26,7 +26,8 @@ class RenderGaussians(torch.autograd.Function):
     @staticmethod
     def forward(ctx, means, rotations, scales, opacities, sh, camera, settings):
         arrays = [t.detach().float().cpu().numpy() for t in (means, rotations, scales, opacities, sh)]
-        out = rendering.render_gaussians(*arrays, camera, keep_state=True, **settings)
+        # Kept for the backward pass only where one will run.
+        out = rendering.render_gaussians(*arrays, camera, keep_state=any(ctx.needs_input_grad[:5]), **settings)
         ctx.save_for_backward(means, rotations, scales, opacities, sh)  # autograd notices in-place edits
         ctx.camera, ctx.settings, ctx.state = camera, settings, out.state  # the backward reuses the projection
         return tuple(torch.from_numpy(a).to(means.device) for a in (out.rgb, out.alpha, out.depth))
