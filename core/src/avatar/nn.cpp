@@ -28,21 +28,12 @@ namespace {
 // path they were built for. Asked on worker threads too, so a bad DRAPE_ISA reads as the
 // portable path here.
 const Kernels& kernels(Isa* built = nullptr) {
-  [[maybe_unused]] Isa isa = Isa::kPortable;
-  try {
-    isa = active_isa();
-  } catch (const Error&) {
-  }
-  Isa got = Isa::kPortable;
-  const Kernels* k = &kernel_portable::kernels;
 #ifdef DRAPE_X86_KERNELS
-  if (isa >= Isa::kAvx512)
-    got = Isa::kAvx512, k = &kernel_avx512::kernels;
-  else if (isa == Isa::kAvx2)
-    got = Isa::kAvx2, k = &kernel_avx2::kernels;
+  return table_for(active_isa_or_portable(), kernel_portable::kernels, &kernel_avx2::kernels, &kernel_avx512::kernels,
+                   built);
+#else
+  return table_for<Kernels>(active_isa_or_portable(), kernel_portable::kernels, nullptr, nullptr, built);
 #endif
-  if (built) *built = got;
-  return *k;
 }
 
 constexpr long kRowBlock = 256;  // rows of an attention task

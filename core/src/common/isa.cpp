@@ -75,6 +75,14 @@ Isa active_isa() {
   return from_environment;
 }
 
+Isa active_isa_or_portable() noexcept {
+  try {
+    return active_isa();
+  } catch (...) {
+    return Isa::kPortable;
+  }
+}
+
 std::string cpu_model() {
   std::ifstream info("/proc/cpuinfo");
   for (std::string line; std::getline(info, line);)

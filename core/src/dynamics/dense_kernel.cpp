@@ -26,28 +26,17 @@ namespace {
 using dense::kPairWidth;
 
 // The panel kernels for `isa`, or for the best path below it that this build has.
-const dense::Kernels& kernels_for([[maybe_unused]] Isa isa, Isa* built = nullptr) {
-  Isa got = Isa::kPortable;
-  const dense::Kernels* k = &dense::kernel_portable::kernels;
+const dense::Kernels& kernels_for(Isa isa, Isa* built = nullptr) {
 #ifdef DRAPE_X86_KERNELS
-  if (isa >= Isa::kAvx512)
-    got = Isa::kAvx512, k = &dense::kernel_avx512::kernels;
-  else if (isa == Isa::kAvx2)
-    got = Isa::kAvx2, k = &dense::kernel_avx2::kernels;
+  return table_for(isa, dense::kernel_portable::kernels, &dense::kernel_avx2::kernels, &dense::kernel_avx512::kernels,
+                   built);
+#else
+  return table_for<dense::Kernels>(isa, dense::kernel_portable::kernels, nullptr, nullptr, built);
 #endif
-  if (built) *built = got;
-  return *k;
 }
 
-// Worker threads ask too, so a bad DRAPE_ISA (which rollout() reports on the calling thread)
-// reads as the portable path here rather than throwing.
-Isa isa_in_use() {
-  try {
-    return active_isa();
-  } catch (const Error&) {
-    return Isa::kPortable;
-  }
-}
+// Worker threads ask too: a bad DRAPE_ISA reads as the portable path here.
+Isa isa_in_use() { return active_isa_or_portable(); }
 
 bool amx_in_use() {
 #ifdef DRAPE_X86_KERNELS

@@ -18,18 +18,12 @@ namespace kernel_avx512 { extern const BlendKernels blend; }
 // The kernels for `isa` (or the best one built below it), and the path they were built for.
 const BlendKernels& blend_kernels(Isa isa, Isa* built = nullptr);
 
-const BlendKernels& blend_kernels([[maybe_unused]] Isa isa, Isa* built) {
-  Isa got = Isa::kPortable;
-  const BlendKernels* kernels = &kernel_portable::blend;
+const BlendKernels& blend_kernels(Isa isa, Isa* built) {
 #ifdef DRAPE_X86_KERNELS
-  if (isa >= Isa::kAvx512) {
-    got = Isa::kAvx512, kernels = &kernel_avx512::blend;
-  } else if (isa >= Isa::kAvx2) {
-    got = Isa::kAvx2, kernels = &kernel_avx2::blend;
-  }
+  return table_for(isa, kernel_portable::blend, &kernel_avx2::blend, &kernel_avx512::blend, built);
+#else
+  return table_for<BlendKernels>(isa, kernel_portable::blend, nullptr, nullptr, built);
 #endif
-  if (built) *built = got;
-  return *kernels;
 }
 
 }  // namespace drape::splat

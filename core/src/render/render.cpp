@@ -107,9 +107,8 @@ Prepared prepare(const GaussianView& gaussians, const PinholeCamera& camera, con
 
 // The forward render's working state, and what it was rendered with (to refuse another's).
 struct RenderState::Data {
-  Prepared prepared;
+  Prepared prepared;  // its image keeps only the expected depth, which the backward pass reads
   splat::Trace trace;
-  std::vector<float> depth;
   std::size_t gaussians = 0;
   int sh_degree = 0;
   PinholeCamera camera;
@@ -162,8 +161,8 @@ RenderImage render_gaussians(const GaussianView& gaussians, const PinholeCamera&
   if (!keep) return std::move(p.image);
   RenderImage image = std::move(p.image);
   auto data = std::make_unique<RenderState::Data>();
-  data->depth = image.depth;
   data->prepared = std::move(p);
+  data->prepared.image.depth = image.depth;
   data->trace = std::move(trace);
   data->gaussians = gaussians.size(), data->sh_degree = gaussians.sh_degree;
   data->camera = camera;
@@ -207,16 +206,14 @@ GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const
   }
   const Prepared& p = kept ? kept->prepared : computed;
   const splat::Trace& trace = kept ? kept->trace : computed_trace;
-  RenderImage depth_only;
-  const RenderImage& image = kept ? depth_only : computed.image;
-  if (kept) depth_only.depth = kept->depth, depth_only.memory_bytes = p.image.memory_bytes;
+  const RenderImage& image = p.image;
   GaussianGradients out;
   std::size_t buffers = 0;
   const std::vector<float> projected_grads = splat::rasterize_backward(
       p.projected, p.bins, camera, options, threads, image, trace, d_rgb.empty() ? nullptr : d_rgb.data(),
       d_alpha.empty() ? nullptr : d_alpha.data(), d_depth.empty() ? nullptr : d_depth.data(), buffers);
   splat::project_backward(gaussians, camera, options.antialiased, p.projected, projected_grads, threads, out);
-  out.memory_bytes = (kept ? depth_only.memory_bytes : image.memory_bytes) + buffers + pixels * 2 * sizeof(float) +
+  out.memory_bytes = image.memory_bytes + buffers + pixels * 2 * sizeof(float) +
                      sizeof(float) * (gaussians.size() * 11 + gaussians.sh.size());
   return out;
 }

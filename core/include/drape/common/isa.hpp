@@ -24,6 +24,22 @@ Isa active_isa();
 Isa force_isa(Isa isa);
 // The path a kernel built for paths up to `best` runs: the lower of the two.
 inline Isa kernel_isa(Isa best) { return active_isa() < best ? active_isa() : best; }
+// active_isa(), or the portable path where DRAPE_ISA names a bad one: for worker threads, which
+// must not throw (rollout() reports a bad DRAPE_ISA on the calling thread).
+Isa active_isa_or_portable() noexcept;
+// A dispatched kernel's table for `isa`: the best build at or below it (avx2 and avx512 null
+// where this build has none), and in `built` which that is.
+template <class Table>
+const Table& table_for(Isa isa, const Table& portable, const Table* avx2, const Table* avx512, Isa* built = nullptr) {
+  Isa got = Isa::kPortable;
+  const Table* table = &portable;
+  if (avx512 && isa >= Isa::kAvx512)
+    got = Isa::kAvx512, table = avx512;
+  else if (avx2 && isa >= Isa::kAvx2)
+    got = Isa::kAvx2, table = avx2;
+  if (built) *built = got;
+  return *table;
+}
 // The CPU's model name, as the OS reports it ("" where it does not).
 std::string cpu_model();
 
