@@ -179,13 +179,13 @@ TEST(Splat, EveryInstructionSetPathMatchesTheReferenceAndTheOthers) {
   if (cpu_isa() < Isa::kAmx) EXPECT_THROW(force_isa(Isa::kAmx), Error);
 }
 
-// The blending's row-span test on long thin Gaussians (ill-conditioned for it), many at the
-// edge of counting: a row it skips never holds a pixel whose fragment counts, by the blend's
-// own float arithmetic; and it does skip most rows of a needle's tiles that miss it.
-TEST(Splat, TheRowSpanTestNeverSkipsAFragmentThatCounts) {
+// The blending's row spans on long thin Gaussians (ill-conditioned for them), many at the edge
+// of counting: a pixel a span leaves out never holds a fragment that counts, by the blend's own
+// float arithmetic; and the spans do leave out most pixels of a needle's tiles.
+TEST(Splat, TheRowSpansNeverLeaveOutAFragmentThatCounts) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<float> unit(0, 1);
-  int rows = 0, skipped = 0;
+  long pixels = 0, left_out = 0;
   for (int i = 0; i < 20000; ++i) {
     const float length = 20.0f + 1000.0f * unit(rng), width = 0.3f + 0.5f * unit(rng), angle = 6.3f * unit(rng);
     const Eigen::Matrix2f R = Eigen::Rotation2Df(angle).toRotationMatrix();
@@ -196,25 +196,28 @@ TEST(Splat, TheRowSpanTestNeverSkipsAFragmentThatCounts) {
     q.x = 1000 * unit(rng), q.y = 1000 * unit(rng);
     q.conic_a = conic(0, 0), q.conic_b = conic(0, 1), q.conic_c = conic(1, 1);
     q.opacity = i % 2 ? splat::kMinAlpha * (1.0f + 0.2f * unit(rng)) : unit(rng);
-    q.reach = splat::reach_of(q.opacity);
+    splat::set_span_terms(q, splat::reach_of(q.opacity));
     for (int t = 0; t < 40; ++t) {  // tiles around the needle's reach
-      const float x0 = std::floor(q.x + (2 * unit(rng) - 1) * length), y0 = std::floor(q.y + (2 * unit(rng) - 1) * length);
+      const int x0 = int(std::floor(q.x + (2 * unit(rng) - 1) * length));
+      const float y0 = std::floor(q.y + (2 * unit(rng) - 1) * length);
       for (int row = 0; row < splat::kTile; ++row) {
         const float dy = y0 + row + 0.5f - q.y;
-        bool counts = false;
+        const splat::PixelSpan span = splat::pixel_span(q, dy, x0);
+        ASSERT_GE(span.first, 0);
+        ASSERT_LE(span.last, splat::kTile - 1);
         for (int k = 0; k < splat::kTile; ++k) {
-          const float dx = x0 + k + 0.5f - q.x;
+          const float dx = float(x0 + k) + 0.5f - q.x;
           const float power = -0.5f * (q.conic_a * dx * dx + q.conic_c * dy * dy) - q.conic_b * dx * dy;
-          counts |= q.opacity * std::exp(std::min(power, 0.0f)) >= splat::kMinAlpha;
+          const bool counts = q.opacity * std::exp(std::min(power, 0.0f)) >= splat::kMinAlpha;
+          const bool in = k >= span.first && k <= span.last;
+          ASSERT_TRUE(in || !counts) << "needle " << i << " tile " << t << " row " << row << " pixel " << k;
+          pixels += 1;
+          left_out += !in;
         }
-        const bool may = splat::row_may_count(q, dy, x0 + 0.5f - q.x, x0 + splat::kTile - 0.5f - q.x);
-        ASSERT_TRUE(may || !counts) << "needle " << i << " tile " << t << " row " << row;
-        rows += 1;
-        skipped += !may;
       }
     }
   }
-  EXPECT_GT(skipped, rows / 2);
+  EXPECT_GT(left_out, pixels * 9 / 10);
 }
 
 TEST(Splat, OneIsotropicGaussianHasTheAnalyticFootprint) {

@@ -7,7 +7,7 @@
 // compiled for a wider set can stand in for a narrower build's.
 #include <cstdint>
 
-#if defined(__AVX512F__) || defined(__FMA__)
+#if defined(__SSE2__)
 #include <immintrin.h>
 #endif
 
@@ -39,7 +39,14 @@ inline U load_u32(const void* p) {
   __builtin_memcpy(&v, p, sizeof v);
   return v;
 }
+inline I load_i32(const std::int32_t* p) {
+  I v;
+  __builtin_memcpy(&v, p, sizeof v);
+  return v;
+}
 inline void store(float* p, F v) { __builtin_memcpy(p, &v, sizeof v); }
+inline void store_i32(std::int32_t* p, I v) { __builtin_memcpy(p, &v, sizeof v); }
+inline void store_u32(std::uint32_t* p, U v) { __builtin_memcpy(p, &v, sizeof v); }
 // x - 0 is x for every x (x + 0 is not, for -0), so the subtraction folds to a broadcast.
 inline F splat(float x) { return x - F{}; }
 
@@ -54,8 +61,34 @@ inline F fma(F a, F b, F c) {
   return a * b + c;
 #endif
 }
+// The lanes set in a comparison's result (each lane all ones or zero), one bit per lane.
+inline unsigned mask_bits(I m) {
+#if defined(__AVX512F__)
+  return _mm512_movepi32_mask(__m512i(m));
+#elif defined(__AVX__)
+  return unsigned(_mm256_movemask_ps(__m256(m)));
+#elif defined(__SSE2__)
+  return unsigned(_mm_movemask_ps(__m128(m)));
+#else
+  unsigned bits = 0;
+  for (int k = 0; k < kLanes; ++k) bits |= unsigned(m[k] < 0) << k;
+  return bits;
+#endif
+}
 inline F min(F a, F b) { return a < b ? a : b; }
 inline F max(F a, F b) { return a > b ? a : b; }
+inline F sqrt(F a) {
+#if defined(__AVX512F__)
+  return _mm512_sqrt_ps(a);
+#elif defined(__AVX__)
+  return _mm256_sqrt_ps(a);
+#elif defined(__SSE2__)
+  return _mm_sqrt_ps(a);
+#else
+  for (int k = 0; k < kLanes; ++k) a[k] = __builtin_sqrtf(a[k]);
+  return a;
+#endif
+}
 inline F abs(F a) { return F(U(a) & 0x7FFFFFFFu); }
 // Round to the nearest integer, for |x| < 2^22 (adding and taking away 1.5 * 2^23).
 inline F round(F x) { return (x + 12582912.0f) - 12582912.0f; }

@@ -1,9 +1,11 @@
 // Built once per instruction set, DRAPE_KERNEL_NS naming it (CMakeLists.txt gives each build its
-// flags and -fno-trapping-math, without which GCC will not vectorize the masked blend loop). The
-// loops are plain and branch-free, 16 pixels a row, so that each build vectorizes them for its
-// own registers; nothing here calls a library function.
+// flags). A tile row of 16 pixels is one to four of the build's vectors (simd.hpp). For each
+// Gaussian the row spans it reaches (pixel_span) are found for a vector of rows at a time, and it
+// is evaluated only on the vectors in them whose pixels still blend: one bit per (row, vector)
+// in a mask. Nothing here calls a library function.
 #include "blend_kernel.hpp"
 #include "blend_span.hpp"
+#include "../common/simd.hpp"
 
 #ifndef DRAPE_KERNEL_NS
 #error "blend_kernel.cpp is built once per instruction set, with DRAPE_KERNEL_NS set"
@@ -12,117 +14,156 @@
 namespace drape::splat::DRAPE_KERNEL_NS {
 namespace {
 
+namespace simd = drape::DRAPE_KERNEL_NS::simd;
+using simd::F;
+using simd::I;
+using simd::kLanes;
+using simd::U;
+
 constexpr int kPixels = kTile * kTile;
+constexpr int kVectors = kTile / kLanes;  // per tile row
+static_assert(kTile % kLanes == 0 && kTile * kVectors <= 64, "a tile's vectors are bits of one mask");
+// Bit v * kTile + row: the row's v-th vector. Column-major, so that the rows of a vector of
+// rows are adjacent bits, as one comparison's mask_bits gives them.
+using Mask = std::uint64_t;
+constexpr Mask each_field() {
+  Mask m = 0;
+  for (int v = 0; v < kVectors; ++v) m |= Mask(1) << (kTile * v);
+  return m;
+}
+constexpr Mask kEachField = each_field();  // times a 16-bit set of rows: those rows of every vector
 
 inline int clamp_int(int v, int lo, int hi) { return v < lo ? lo : v > hi ? hi : v; }
+inline F select(I mask, F yes, F no) { return F((U(yes) & U(mask)) | (U(no) & ~U(mask))); }
 
-// e^x for x <= 0, within 2 ulp: x = n ln 2 + r with |r| <= ln 2 / 2 (Cody-Waite), a degree-7
-// polynomial for e^r (Cephes' expf coefficients), 2^n put in the exponent bits. Below -87 the
-// result is 0 to within any alpha that counts.
-inline float exp_nonpositive(float x) {
-  x = x < -87.0f ? -87.0f : x;
-  const float n = __builtin_floorf(x * 1.44269504088896341f + 0.5f);
-  const float r = (x - n * 0.693359375f) + n * 2.12194440e-4f;
-  float p = 1.9875691500e-4f;
-  p = p * r + 1.3981999507e-3f;
-  p = p * r + 8.3334519073e-3f;
-  p = p * r + 4.1665795894e-2f;
-  p = p * r + 1.6666665459e-1f;
-  p = p * r + 5.0000001201e-1f;
-  p = p * r * r + r + 1.0f;
-  return p * __builtin_bit_cast(float, (int(n) + 127) << 23);
-}
+// pixel_span on a vector of rows.
+struct VectorSpanMath {
+  using S = F;
+  using Int = I;
+  static F sqrt(F v) { return simd::sqrt(v); }
+  static F abs(F v) { return simd::abs(v); }
+  static F min(F a, F b) { return simd::min(a, b); }
+  static F max(F a, F b) { return simd::max(a, b); }
+  static I min_int(I a, I b) { return a < b ? a : b; }
+  static I max_int(I a, I b) { return a > b ? a : b; }
+  static I mask(I m) { return m; }
+  static I floor_small(F v) { return __builtin_convertvector(v + 32.0f, I) - 32; }
+};
 
+// Per pixel of the tile, row after row.
 struct alignas(64) TileState {
-  float px[kTile], py[kTile], occluder[kPixels], active[kPixels];
+  float px[kTile], row_y[kTile + kLanes], occluder[kPixels];  // row_y padded for a vector from any row
   float T[kPixels], r[kPixels], g[kPixels], b[kPixels], d[kPixels], median[kPixels];
+  std::int32_t active[kPixels];  // all ones while the pixel blends; 0 once it is done, or outside the image
   std::uint32_t end[kPixels];
 };
 
+// The vectors of rows [row0, row1) that the Gaussian's spans reach.
+inline Mask reached(const Packed& q, const TileState& s, int x0, int row0, int row1) {
+  Mask reach = 0;
+  for (int base = row0; base < row1; base += kLanes) {
+    I first, last;
+    pixel_span<VectorSpanMath>(q, simd::load(s.row_y + base) - q.y, x0, first, last);
+    const I some = first <= last;
+    for (int v = 0; v < kVectors; ++v)
+      reach |= Mask(simd::mask_bits(some & (first < (v + 1) * kLanes) & (last >= v * kLanes))) << (v * kTile + base);
+  }
+  return reach & ((Mask(1) << row1) - (Mask(1) << row0)) * kEachField;
+}
+
+template <bool Traced>
+void write_background(int x0, int y0, int width, int height, std::uint32_t first, const BlendArgs& a) {
+  for (int y = y0; y < y0 + height; ++y)
+    for (int x = x0; x < x0 + width; ++x) {
+      const std::size_t at = std::size_t(y) * a.width + x;
+      for (int c = 0; c < 3; ++c) a.rgb[3 * at + c] = a.background[c];
+      a.alpha[at] = 0.0f;
+      a.depth[at] = 0.0f;
+      a.median_depth[at] = __builtin_inff();
+      if constexpr (Traced) {
+        a.transmittance[at] = 1.0f;
+        a.end[at] = first;
+      }
+    }
+}
+
 template <bool Occluded, bool Traced>
 void blend_tile(std::size_t tile, const BlendArgs& a) {
-  const int W = a.width, H = a.height;
-  const float inf = __builtin_inff();
+  const int W = a.width;
   const int x0 = int(tile % std::size_t(a.tiles_x)) * kTile, y0 = int(tile / std::size_t(a.tiles_x)) * kTile;
+  const int width = W - x0 < kTile ? W - x0 : kTile, height = a.height - y0 < kTile ? a.height - y0 : kTile;
   const std::uint32_t first = a.offsets[tile], last = a.offsets[tile + 1];
+  if (first == last) return write_background<Traced>(x0, y0, width, height, first, a);
   TileState s;
-  for (int k = 0; k < kTile; ++k) {
-    s.px[k] = float(x0 + k) + 0.5f;
-    s.py[k] = float(y0 + k) + 0.5f;
-  }
-  float live = 0;  // pixels not done
-  float row_live[kTile] = {};  // the same per row: a row whose pixels are all done is skipped
+  Mask live = 0;  // the vectors with a pixel still blending
+  for (int k = 0; k < kTile; ++k) s.px[k] = float(x0 + k) + 0.5f;
+  for (int k = 0; k < kTile + kLanes; ++k) s.row_y[k] = float(y0 + k) + 0.5f;
   for (int k = 0; k < kPixels; ++k) {
-    const int x = x0 + k % kTile, y = y0 + k / kTile;
-    const bool inside = x < W && y < H;
-    s.active[k] = inside ? 1.0f : 0.0f;
-    live += s.active[k];
-    row_live[k / kTile] += s.active[k];
-    if constexpr (Occluded) s.occluder[k] = inside ? a.occluder[std::size_t(y) * W + x] : inf;
+    const int row = k / kTile, column = k % kTile;
+    const bool inside = column < width && row < height;
+    s.active[k] = inside ? -1 : 0;
+    if (inside) live |= Mask(1) << (column / kLanes * kTile + row);
+    if constexpr (Occluded)
+      s.occluder[k] = inside ? a.occluder[std::size_t(y0 + row) * W + x0 + column] : __builtin_inff();
     s.T[k] = 1.0f;
     s.r[k] = s.g[k] = s.b[k] = s.d[k] = 0.0f;
-    s.median[k] = inf;
+    s.median[k] = __builtin_inff();
     if constexpr (Traced) s.end[k] = first;
   }
-  alignas(64) float power[kTile], alpha[kTile];
-  for (std::uint32_t j = first; j < last && live > 0; ++j) {
+  for (std::uint32_t j = first; j < last && live != 0; ++j) {
     // The lists are in depth order, so their Gaussians lie scattered in memory: fetch ahead.
     if (j + 8 < last) __builtin_prefetch(&a.packed[a.ids[j + 8]]);
     const Packed& q = a.packed[a.ids[j]];
     // The rows within reach: pixel row y is sampled at y + 0.5.
     const int row0 = clamp_int(int(__builtin_floorf(q.y - float(q.extent_y) - 0.5f)) - y0, 0, kTile);
     const int row1 = clamp_int(int(__builtin_floorf(q.y + float(q.extent_y) - 0.5f)) + 1 - y0, 0, kTile);
-    for (int row = row0; row < row1; ++row) {
-      if (row_live[row] == 0.0f) continue;
-      const float dy = s.py[row] - q.y;
-      if (!row_may_count(q, dy, s.px[0] - q.x, s.px[kTile - 1] - q.x)) continue;
-      for (int k = 0; k < kTile; ++k) {
-        const float dx = s.px[k] - q.x;
-        power[k] = -0.5f * (q.conic_a * dx * dx + q.conic_c * dy * dy) - q.conic_b * dx * dy;
-        const float e = q.opacity * exp_nonpositive(power[k] < 0.0f ? power[k] : 0.0f);
-        alpha[k] = e < kMaxAlpha ? e : kMaxAlpha;
+    for (Mask work = reached(q, s, x0, row0, row1) & live; work != 0; work &= work - 1) {
+      const int bit = __builtin_ctzll(work), row = bit % kTile, column = bit / kTile * kLanes;
+      const int at = row * kTile + column;
+      const float dy = s.row_y[row] - q.y, c_dy2 = q.conic_c * dy * dy;
+      const F dx = simd::load(s.px + column) - q.x;
+      const F power = -0.5f * (q.conic_a * dx * dx + c_dy2) - q.conic_b * dx * dy;
+      const F alpha = simd::min(q.opacity * simd::exp(simd::min(power, F{})), simd::splat(kMaxAlpha));
+      const I active = simd::load_i32(s.active + at);
+      I valid = active & (power <= 0.0f) & (alpha >= kMinAlpha);
+      if constexpr (Occluded) valid &= simd::load(s.occluder + at) >= q.depth;
+      if (simd::mask_bits(valid) == 0) continue;
+      const F T = simd::load(s.T + at), next = T * (1.0f - alpha);
+      const I stop = valid & (next < kMinTransmittance), take = valid & ~stop;
+      const F w = select(take, alpha * T, F{});
+      simd::store(s.r + at, simd::load(s.r + at) + w * q.r);
+      simd::store(s.g + at, simd::load(s.g + at) + w * q.g);
+      simd::store(s.b + at, simd::load(s.b + at) + w * q.b);
+      simd::store(s.d + at, simd::load(s.d + at) + w * q.depth);
+      const I median = take & (T > 0.5f) & (next <= 0.5f);
+      simd::store(s.median + at, select(median, simd::splat(q.depth), simd::load(s.median + at)));
+      simd::store(s.T + at, select(take, next, T));
+      if constexpr (Traced) {
+        const U end = simd::load_u32(s.end + at);
+        simd::store_u32(s.end + at, (U(take) & (j + 1)) | (~U(take) & end));
       }
-      float stopped = 0;
-      for (int k = 0; k < kTile; ++k) {
-        const int at = row * kTile + k;
-        const float al = alpha[k], T = s.T[at];
-        // Bitwise, not short-circuit, logic: no branches, so the loop vectorizes.
-        bool valid = (s.active[at] > 0.0f) & (power[k] <= 0.0f) & (al >= kMinAlpha);
-        if constexpr (Occluded) valid = valid & (s.occluder[at] >= q.depth);
-        const float next = T * (1.0f - al);
-        const bool stop = valid & (next < kMinTransmittance);
-        const bool take = valid & !stop;
-        const float w = take ? al * T : 0.0f;
-        s.r[at] += w * q.r;
-        s.g[at] += w * q.g;
-        s.b[at] += w * q.b;
-        s.d[at] += w * q.depth;
-        s.median[at] = take & (T > 0.5f) & (next <= 0.5f) ? q.depth : s.median[at];
-        s.T[at] = take ? next : T;
-        if constexpr (Traced) s.end[at] = take ? j + 1 : s.end[at];
-        s.active[at] = stop ? 0.0f : s.active[at];
-        stopped += stop ? 1.0f : 0.0f;
-      }
-      live -= stopped;
-      row_live[row] -= stopped;
+      if (simd::mask_bits(stop) == 0) continue;
+      const I still = active & ~stop;
+      simd::store_i32(s.active + at, still);
+      if (simd::mask_bits(still) == 0) live &= ~(Mask(1) << bit);
     }
   }
-  for (int k = 0; k < kPixels; ++k) {
-    const int x = x0 + k % kTile, y = y0 + k / kTile;
-    if (x >= W || y >= H) continue;
-    const std::size_t at = std::size_t(y) * W + x;
-    const float T = s.T[k];
-    a.rgb[3 * at] = s.r[k] + T * a.background[0];
-    a.rgb[3 * at + 1] = s.g[k] + T * a.background[1];
-    a.rgb[3 * at + 2] = s.b[k] + T * a.background[2];
-    a.alpha[at] = 1.0f - T;
-    a.depth[at] = T < 1.0f ? s.d[k] / (1.0f - T) : 0.0f;
-    a.median_depth[at] = s.median[k];
-    if constexpr (Traced) {
-      a.transmittance[at] = T;
-      a.end[at] = s.end[k];
+  for (int row = 0; row < height; ++row)
+    for (int column = 0; column < width; ++column) {
+      const int k = row * kTile + column;
+      const std::size_t at = std::size_t(y0 + row) * W + x0 + column;
+      const float T = s.T[k];
+      a.rgb[3 * at] = s.r[k] + T * a.background[0];
+      a.rgb[3 * at + 1] = s.g[k] + T * a.background[1];
+      a.rgb[3 * at + 2] = s.b[k] + T * a.background[2];
+      a.alpha[at] = 1.0f - T;
+      a.depth[at] = T < 1.0f ? s.d[k] / (1.0f - T) : 0.0f;
+      a.median_depth[at] = s.median[k];
+      if constexpr (Traced) {
+        a.transmittance[at] = T;
+        a.end[at] = s.end[k];
+      }
     }
-  }
 }
 
 }  // namespace

@@ -14,10 +14,11 @@ constexpr float kMinAlpha = 1.0f / 255.0f;
 constexpr float kMaxAlpha = 0.99f;
 constexpr float kMinTransmittance = 1e-4f;
 
-// A projected Gaussian, one cache line. `reach` bounds the quadratic form where it can still
-// count: 1/2 (a dx^2 + c dy^2) + b dx dy <= reach wherever opacity * e^-form >= 1/255.
+// A projected Gaussian, one cache line. slope, width2, narrowing and pad give the span of each
+// row where it can still count (blend_span.hpp: set_span_terms, pixel_span).
 struct alignas(64) Packed {
-  float x, y, conic_a, conic_b, conic_c, opacity, depth, r, g, b, reach;
+  float x, y, conic_a, conic_b, conic_c, opacity, depth, r, g, b;
+  float slope, width2, narrowing, pad;
   int extent_y;
 };
 

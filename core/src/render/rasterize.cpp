@@ -43,14 +43,16 @@ namespace drape::splat {
 void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& cam, const RenderOptions& options,
                int threads, RenderImage& out, Trace* trace) {
   const std::size_t tiles = std::size_t(bins.tiles_x) * bins.tiles_y, n = p.extent_x.size();
-  const auto packed = std::make_unique_for_overwrite<Packed[]>(n);  // every entry written below
+  const auto packed = std::make_unique_for_overwrite<Packed[]>(n);  // every visible one's written below
   constexpr std::size_t kChunk = 16384;
   parallel_for((n + kChunk - 1) / kChunk, threads, [&](std::size_t chunk, int) {
-    for (std::size_t i = chunk * kChunk; i < std::min(n, (chunk + 1) * kChunk); ++i)
-      packed[i] = {p.x[i], p.y[i], p.conic_a[i], p.conic_b[i], p.conic_c[i], p.opacity[i], p.depth[i],
-                   p.rgb[3 * i], p.rgb[3 * i + 1], p.rgb[3 * i + 2],
-                   reach_of(p.opacity[i]),
-                   p.extent_y[i]};
+    for (std::size_t i = chunk * kChunk; i < std::min(n, (chunk + 1) * kChunk); ++i) {
+      if (!p.visible_at(i)) continue;  // in no tile's list
+      Packed& q = packed[i];
+      q = {p.x[i], p.y[i], p.conic_a[i], p.conic_b[i], p.conic_c[i], p.opacity[i], p.depth[i],
+           p.rgb[3 * i], p.rgb[3 * i + 1], p.rgb[3 * i + 2], 0, 0, 0, 0, p.extent_y[i]};
+      set_span_terms(q, reach_of(p.opacity[i]));
+    }
   });
   const BlendArgs args{cam.width, cam.height, bins.tiles_x, bins.offsets.data(), bins.ids.data(), packed.get(),
                        options.occluder_depth.empty() ? nullptr : options.occluder_depth.data(),
