@@ -58,12 +58,16 @@ struct alignas(64) TileState {
   std::uint32_t end[kPixels];
 };
 
-// The vectors of rows [row0, row1) that the Gaussian's spans reach.
-inline Mask reached(const Packed& q, const TileState& s, int x0, int row0, int row1) {
+// The vectors of the tile whose rows the Gaussian's spans reach; row_y holds each row's pixel
+// centre y (and a vector's worth past the last row).
+inline Mask reached(const Packed& q, const float* row_y, int x0, int y0) {
+  // Only rows within its box: pixel row y is sampled at y + 0.5.
+  const int row0 = clamp_int(int(__builtin_floorf(q.y - float(q.extent_y) - 0.5f)) - y0, 0, kTile);
+  const int row1 = clamp_int(int(__builtin_floorf(q.y + float(q.extent_y) - 0.5f)) + 1 - y0, 0, kTile);
   Mask reach = 0;
   for (int base = row0; base < row1; base += kLanes) {
     I first, last;
-    pixel_span<VectorSpanMath>(q, simd::load(s.row_y + base) - q.y, x0, first, last);
+    pixel_span<VectorSpanMath>(q, simd::load(row_y + base) - q.y, x0, first, last);
     const I some = first <= last;
     for (int v = 0; v < kVectors; ++v)
       reach |= Mask(simd::mask_bits(some & (first < (v + 1) * kLanes) & (last >= v * kLanes))) << (v * kTile + base);
@@ -114,10 +118,7 @@ void blend_tile(std::size_t tile, const BlendArgs& a) {
     // The lists are in depth order, so their Gaussians lie scattered in memory: fetch ahead.
     if (j + 8 < last) __builtin_prefetch(&a.packed[a.ids[j + 8]]);
     const Packed& q = a.packed[a.ids[j]];
-    // The rows within reach: pixel row y is sampled at y + 0.5.
-    const int row0 = clamp_int(int(__builtin_floorf(q.y - float(q.extent_y) - 0.5f)) - y0, 0, kTile);
-    const int row1 = clamp_int(int(__builtin_floorf(q.y + float(q.extent_y) - 0.5f)) + 1 - y0, 0, kTile);
-    for (Mask work = reached(q, s, x0, row0, row1) & live; work != 0; work &= work - 1) {
+    for (Mask work = reached(q, s.row_y, x0, y0) & live; work != 0; work &= work - 1) {
       const int bit = __builtin_ctzll(work), row = bit % kTile, column = bit / kTile * kLanes;
       const int at = row * kTile + column;
       const float dy = s.row_y[row] - q.y, c_dy2 = q.conic_c * dy * dy;
@@ -166,9 +167,123 @@ void blend_tile(std::size_t tile, const BlendArgs& a) {
     }
 }
 
+// The backward pass's running values per pixel, back to front (3DGS's recurrence), and what it
+// is given per pixel.
+struct alignas(64) BackwardState {
+  float px[kTile], row_y[kTile + kLanes], occluder[kPixels];
+  float T[kPixels], behind_r[kPixels], behind_g[kPixels], behind_b[kPixels], behind_depth[kPixels];
+  float d_r[kPixels], d_g[kPixels], d_b[kPixels];
+  float d_sum[kPixels];       // dL/d(sum of w z): the expected depth's numerator
+  float d_final[kPixels];     // dL/dA times the final transmittance, A = 1 - prod(1 - alpha)
+  std::uint32_t end[kPixels];  // the first fragment past the pixel's last: the tile's first where none
+};
+
+inline float sum(F v) {
+  float total = 0.0f;
+  for (int k = 0; k < kLanes; ++k) total += v[k];
+  return total;
+}
+
+template <bool Occluded>
+void blend_backward_tile(std::size_t tile, const BlendBackwardArgs& a, float* grads) {
+  const int W = a.width;
+  const int x0 = int(tile % std::size_t(a.tiles_x)) * kTile, y0 = int(tile / std::size_t(a.tiles_x)) * kTile;
+  const int width = W - x0 < kTile ? W - x0 : kTile, height = a.height - y0 < kTile ? a.height - y0 : kTile;
+  const std::uint32_t first = a.offsets[tile];
+  if (first == a.offsets[tile + 1]) return;
+  BackwardState s;
+  std::uint32_t vector_end[kTile * kVectors] = {};  // per mask bit: the latest end of its pixels
+  for (int k = 0; k < kTile; ++k) s.px[k] = float(x0 + k) + 0.5f;
+  for (int k = 0; k < kTile + kLanes; ++k) s.row_y[k] = float(y0 + k) + 0.5f;
+  for (int k = 0; k < kPixels; ++k) {
+    const int row = k / kTile, column = k % kTile;
+    const bool inside = column < width && row < height;
+    const std::size_t at = inside ? std::size_t(y0 + row) * W + x0 + column : 0;
+    const float T = inside ? a.transmittance[at] : 1.0f, A = 1.0f - T;
+    s.T[k] = T;
+    s.behind_r[k] = T * a.background[0], s.behind_g[k] = T * a.background[1], s.behind_b[k] = T * a.background[2];
+    s.behind_depth[k] = 0.0f;
+    s.d_r[k] = inside && a.d_rgb ? a.d_rgb[3 * at] : 0.0f;
+    s.d_g[k] = inside && a.d_rgb ? a.d_rgb[3 * at + 1] : 0.0f;
+    s.d_b[k] = inside && a.d_rgb ? a.d_rgb[3 * at + 2] : 0.0f;
+    // The expected depth D = sum / A: dD/dsum = 1 / A, and A's own term.
+    const float d_alpha = inside && a.d_alpha ? a.d_alpha[at] : 0.0f;
+    const float d_depth = inside && a.d_depth && A > 0 ? a.d_depth[at] : 0.0f;
+    s.d_sum[k] = A > 0 ? d_depth / A : 0.0f;
+    s.d_final[k] = (d_alpha - (A > 0 ? d_depth * a.depth[at] / A : 0.0f)) * T;
+    if constexpr (Occluded) s.occluder[k] = inside ? a.occluder[at] : __builtin_inff();
+    s.end[k] = inside ? a.end[at] : first;
+    std::uint32_t& latest = vector_end[column / kLanes * kTile + row];
+    latest = latest > s.end[k] ? latest : s.end[k];
+  }
+  // The vectors by their latest end, latest first: one takes part once j is below it.
+  int order[kTile * kVectors], vectors = 0;
+  for (int bit = 0; bit < kTile * kVectors; ++bit) {
+    if (vector_end[bit] <= first) continue;
+    int k = vectors++;
+    for (; k > 0 && vector_end[order[k - 1]] < vector_end[bit]; --k) order[k] = order[k - 1];
+    order[k] = bit;
+  }
+  if (vectors == 0) return;
+  Mask started = 0;
+  for (std::uint32_t j = vector_end[order[0]], joined = 0; j-- > first;) {
+    while (int(joined) < vectors && vector_end[order[joined]] > j) started |= Mask(1) << order[joined++];
+    if (j >= first + 8) __builtin_prefetch(&a.packed[a.ids[j - 8]]);
+    const std::uint32_t id = a.ids[j];
+    const Packed& q = a.packed[id];
+    Mask work = reached(q, s.row_y, x0, y0) & started;
+    if (work == 0) continue;
+    F d_x{}, d_y{}, d_conic_a{}, d_conic_b{}, d_conic_c{}, d_opacity{}, d_red{}, d_green{}, d_blue{}, d_depth{};
+    bool contributed = false;
+    for (; work != 0; work &= work - 1) {
+      const int bit = __builtin_ctzll(work), row = bit % kTile, column = bit / kTile * kLanes;
+      const int at = row * kTile + column;
+      // As the forward pass evaluates it, so that the same fragments count.
+      const float dy = s.row_y[row] - q.y, c_dy2 = q.conic_c * dy * dy;
+      const F dx = simd::load(s.px + column) - q.x;
+      const F power = -0.5f * (q.conic_a * dx * dx + c_dy2) - q.conic_b * dx * dy;
+      const F G = simd::exp(simd::min(power, F{})), raw = q.opacity * G;
+      const F alpha = simd::min(raw, simd::splat(kMaxAlpha));
+      I valid = (simd::load_u32(s.end + at) > j) & (power <= 0.0f) & (alpha >= kMinAlpha);
+      if constexpr (Occluded) valid &= simd::load(s.occluder + at) >= q.depth;
+      if (simd::mask_bits(valid) == 0) continue;
+      contributed = true;
+      const F keep = 1.0f / (1.0f - alpha);  // the transmittance in front is T / (1 - alpha)
+      const F T = simd::load(s.T + at), T_front = T * keep, w = alpha * T_front;
+      const F br = simd::load(s.behind_r + at), bg = simd::load(s.behind_g + at), bb = simd::load(s.behind_b + at);
+      const F bz = simd::load(s.behind_depth + at);
+      const F gr = simd::load(s.d_r + at), gg = simd::load(s.d_g + at), gb = simd::load(s.d_b + at);
+      const F gz = simd::load(s.d_sum + at);
+      F g_alpha = gr * (q.r * T_front - br * keep) + gg * (q.g * T_front - bg * keep) +
+                  gb * (q.b * T_front - bb * keep) + gz * (q.depth * T_front - bz * keep) +
+                  simd::load(s.d_final + at) * keep;
+      const F w_valid = select(valid, w, F{});
+      d_red += gr * w_valid, d_green += gg * w_valid, d_blue += gb * w_valid, d_depth += gz * w_valid;
+      simd::store(s.behind_r + at, br + q.r * w_valid);
+      simd::store(s.behind_g + at, bg + q.g * w_valid);
+      simd::store(s.behind_b + at, bb + q.b * w_valid);
+      simd::store(s.behind_depth + at, bz + q.depth * w_valid);
+      simd::store(s.T + at, select(valid, T_front, T));
+      // A clamped alpha passes no gradient to the opacity or the shape.
+      g_alpha = select(valid & (raw < kMaxAlpha), g_alpha, F{});
+      d_opacity += g_alpha * G;
+      const F g_power = g_alpha * alpha;
+      d_x += g_power * (q.conic_a * dx + q.conic_b * dy);
+      d_y += g_power * (q.conic_b * dx + q.conic_c * dy);
+      d_conic_a += g_power * (-0.5f * dx * dx);
+      d_conic_b += g_power * (-dx * dy);
+      d_conic_c += g_power * (-0.5f * dy * dy);
+    }
+    if (!contributed) continue;
+    float* g = grads + std::size_t(id) * kProjectedGrads;
+    const F all[kProjectedGrads] = {d_x, d_y, d_conic_a, d_conic_b, d_conic_c, d_opacity, d_red, d_green, d_blue, d_depth};
+    for (int k = 0; k < kProjectedGrads; ++k) g[k] += sum(all[k]);
+  }
+}
+
 }  // namespace
 
 extern const BlendKernels blend = {blend_tile<false, false>, blend_tile<true, false>, blend_tile<false, true>,
-                                   blend_tile<true, true>};
+                                   blend_tile<true, true>, blend_backward_tile<false>, blend_backward_tile<true>};
 
 }  // namespace drape::splat::DRAPE_KERNEL_NS

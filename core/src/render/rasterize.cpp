@@ -1,6 +1,6 @@
 // Stage 3: front-to-back alpha blending, one 16x16 tile per task. The projected Gaussians are
 // packed one per cache line, then each tile is blended by the kernel of the instruction set in
-// use (blend_kernel.cpp, built once per set).
+// use (blend_kernel.cpp, built once per set). Its backward pass is rasterize_backward.cpp.
 #include <algorithm>
 #include <memory>
 
@@ -14,9 +14,6 @@ namespace drape::splat {
 namespace kernel_portable { extern const BlendKernels blend; }
 namespace kernel_avx2 { extern const BlendKernels blend; }
 namespace kernel_avx512 { extern const BlendKernels blend; }
-
-// The kernels for `isa` (or the best one built below it), and the path they were built for.
-const BlendKernels& blend_kernels(Isa isa, Isa* built = nullptr);
 
 const BlendKernels& blend_kernels(Isa isa, Isa* built) {
 #ifdef DRAPE_X86_KERNELS
@@ -40,10 +37,9 @@ const char* blend_path() {
 
 namespace drape::splat {
 
-void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& cam, const RenderOptions& options,
-               int threads, RenderImage& out, Trace* trace) {
-  const std::size_t tiles = std::size_t(bins.tiles_x) * bins.tiles_y, n = p.extent_x.size();
-  const auto packed = std::make_unique_for_overwrite<Packed[]>(n);  // every visible one's written below
+std::unique_ptr<Packed[]> pack(const Projected& p, int threads) {
+  const std::size_t n = p.extent_x.size();
+  auto packed = std::make_unique_for_overwrite<Packed[]>(n);  // every visible one's written below
   constexpr std::size_t kChunk = 16384;
   parallel_for((n + kChunk - 1) / kChunk, threads, [&](std::size_t chunk, int) {
     for (std::size_t i = chunk * kChunk; i < std::min(n, (chunk + 1) * kChunk); ++i) {
@@ -54,6 +50,13 @@ void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& ca
       set_span_terms(q, reach_of(p.opacity[i]));
     }
   });
+  return packed;
+}
+
+void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& cam, const RenderOptions& options,
+               int threads, RenderImage& out, Trace* trace) {
+  const std::size_t tiles = std::size_t(bins.tiles_x) * bins.tiles_y;
+  const std::unique_ptr<Packed[]> packed = pack(p, threads);
   const BlendArgs args{cam.width, cam.height, bins.tiles_x, bins.offsets.data(), bins.ids.data(), packed.get(),
                        options.occluder_depth.empty() ? nullptr : options.occluder_depth.data(),
                        {options.background[0], options.background[1], options.background[2]},

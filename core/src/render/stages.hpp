@@ -1,10 +1,12 @@
 #pragma once
 // The renderer's stages (splat.hpp), each in its own file, and what passes between them.
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "../common/parallel.hpp"
 #include "blend_kernel.hpp"  // the tile size and the alpha thresholds
+#include "drape/common/isa.hpp"
 #include "drape/render/splat.hpp"
 
 namespace drape::splat {
@@ -51,11 +53,15 @@ struct Trace {
   std::vector<std::uint32_t> end;     // one past the last fragment that contributed, in the tile's list
 };
 
+// The visible Gaussians in the blending kernels' layout, indexed as p is (rasterize.cpp).
+std::unique_ptr<Packed[]> pack(const Projected& p, int threads);
+
+// The blending kernels of `isa` (or the best one built below it), and the path they were built for.
+const BlendKernels& blend_kernels(Isa isa, Isa* built = nullptr);
+
 void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& camera, const RenderOptions& options,
                int threads, RenderImage& out, Trace* trace = nullptr);
 
-// Per projected Gaussian, dL/d(x, y, conic a, b, c, opacity, r, g, b, depth).
-constexpr int kProjectedGrads = 10;
 std::vector<float> rasterize_backward(const Projected& p, const TileBins& bins, const PinholeCamera& camera,
                                       const RenderOptions& options, int threads, const RenderImage& forward,
                                       const Trace& trace, const float* d_rgb, const float* d_alpha,
