@@ -22,6 +22,7 @@ void bind_system(py::module_& m) {
         d["active_path"] = isa_name(active_isa());
         d["build_arch"] = DRAPE_BUILD_ARCH;
         py::dict kernels;
+        kernels["splat projection"] = project_path();
         kernels["splat blending"] = blend_path();
         kernels["dense layers (dynamics)"] = dense_layers_path();
         kernels["decoder loops"] = decoder_loops_path();

@@ -49,8 +49,8 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   set(DRAPE_KERNEL_FLAGS_avx512 -march=x86-64-v4 -mprefer-vector-width=512)
 endif()
 foreach(isa IN LISTS DRAPE_KERNEL_ISAS)
-  add_library(drape_kernels_${isa} OBJECT src/render/blend_kernel.cpp src/dynamics/dense_panels.cpp
-              src/avatar/nn_kernels.cpp)
+  add_library(drape_kernels_${isa} OBJECT src/render/blend_kernel.cpp src/render/project_kernel.cpp
+              src/dynamics/dense_panels.cpp src/avatar/nn_kernels.cpp)
   target_include_directories(drape_kernels_${isa} PRIVATE include)
   target_compile_definitions(drape_kernels_${isa} PRIVATE DRAPE_KERNEL_NS=kernel_${isa})
   target_compile_options(drape_kernels_${isa} PRIVATE ${DRAPE_KERNEL_FLAGS_${isa}} -fno-trapping-math -Wall -Wextra

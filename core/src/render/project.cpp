@@ -1,15 +1,24 @@
-// Stage 1: each Gaussian's projection (project_one.hpp), its opacity-aware extent and culling.
+// Stage 1: each Gaussian's projection (project_one.hpp), its checks, its opacity-aware extent
+// and culling, by the kernel of the instruction set in use (project_kernel.cpp, built once per
+// set).
+#include <Eigen/Core>
 #include <atomic>
 #include <cmath>
 #include <string>
 
 #include "drape/error.hpp"
-#include "project_one.hpp"
+#include "project_kernel.hpp"
 #include "stages.hpp"
 
 namespace drape::splat {
+
+namespace kernel_portable { extern const ProjectKernels project; }
+namespace kernel_avx2 { extern const ProjectKernels project; }
+namespace kernel_avx512 { extern const ProjectKernels project; }
+
 namespace {
 
+// The checks the kernel makes, one Gaussian at a time, to name the one that fails them.
 void check_gaussian(const GaussianView& g, std::size_t i) {
   for (int k = 0; k < 3; ++k) {
     if (!std::isfinite(g.means[3 * i + k])) throw Error("Gaussian " + std::to_string(i) + ": its mean is not finite");
@@ -32,68 +41,63 @@ void check_gaussian(const GaussianView& g, std::size_t i) {
 
 }  // namespace
 
-CameraConstants::CameraConstants(const PinholeCamera& c)
-    : W(c.world_to_camera.topLeftCorner<3, 3>().cast<float>()),
-      T(c.world_to_camera.topRightCorner<3, 1>().cast<float>()),
-      centre(-(W.transpose() * T)),
-      fx(float(c.fx)), fy(float(c.fy)), cx(float(c.cx)), cy(float(c.cy)), near(float(c.near)),
-      lim_x0(-(cx + 0.3f * c.width) / fx), lim_x1((c.width - cx + 0.3f * c.width) / fx),
-      lim_y0(-(cy + 0.3f * c.height) / fy), lim_y1((c.height - cy + 0.3f * c.height) / fy),
-      width(c.width), height(c.height) {}
+CameraConstants camera_constants(const PinholeCamera& c) {
+  CameraConstants k;
+  const Eigen::Matrix3f W = c.world_to_camera.topLeftCorner<3, 3>().cast<float>();
+  const Eigen::Vector3f T = c.world_to_camera.topRightCorner<3, 1>().cast<float>(), centre = -(W.transpose() * T);
+  for (int r = 0; r < 3; ++r) {
+    for (int col = 0; col < 3; ++col) k.W[r][col] = W(r, col);
+    k.T[r] = T[r];
+    k.centre[r] = centre[r];
+  }
+  k.fx = float(c.fx), k.fy = float(c.fy), k.cx = float(c.cx), k.cy = float(c.cy), k.near = float(c.near);
+  k.lim_x0 = -(k.cx + 0.3f * c.width) / k.fx, k.lim_x1 = (c.width - k.cx + 0.3f * c.width) / k.fx;
+  k.lim_y0 = -(k.cy + 0.3f * c.height) / k.fy, k.lim_y1 = (c.height - k.cy + 0.3f * c.height) / k.fy;
+  k.width = c.width, k.height = c.height;
+  return k;
+}
 
-// The box around the ellipse opacity * exp(-d^T conic d / 2) >= 1/255: half-widths
-// sqrt(2 ln(255 opacity) cov_xx), sqrt(2 ln(255 opacity) cov_yy). {0, 0}: culled.
-std::pair<int, int> extent_of(const ProjectedOne<float>& p, int width, int height) {
-  if (!p.in_front || p.opacity < kMinAlpha) return {0, 0};
-  const float c2 = 2.0f * std::log(p.opacity / kMinAlpha);
-  // Bounded by the image's diagonal: a camera inside a Gaussian covers the image, no more.
-  const float limit = std::hypot(float(width), float(height));
-  const int ex = int(std::ceil(std::min(std::sqrt(c2 * p.cov_a), limit)));
-  const int ey = int(std::ceil(std::min(std::sqrt(c2 * p.cov_c), limit)));
-  if (ex <= 0 || ey <= 0 || p.x + ex < 0 || p.x - ex > width || p.y + ey < 0 || p.y - ey > height) return {0, 0};
-  return {ex, ey};
+const ProjectKernels& project_kernels(Isa isa, Isa* built) {
+#ifdef DRAPE_X86_KERNELS
+  return table_for(isa, kernel_portable::project, &kernel_avx2::project, &kernel_avx512::project, built);
+#else
+  return table_for<ProjectKernels>(isa, kernel_portable::project, nullptr, nullptr, built);
+#endif
 }
 
 Projected project(const GaussianView& g, const PinholeCamera& camera, bool antialiased, int threads) {
   const std::size_t n = g.size();
-  const CameraConstants cam(camera);
+  const CameraConstants cam = camera_constants(camera);
   Projected p;
-  for (auto* v : {&p.x, &p.y, &p.depth, &p.conic_a, &p.conic_b, &p.conic_c, &p.opacity}) v->assign(n, 0.0f);
-  p.rgb.assign(3 * n, 0.0f);
-  p.extent_x.assign(n, 0);
-  p.extent_y.assign(n, 0);
-  const std::size_t coeffs = std::size_t(g.coefficients());
+  for (auto* v : {&p.x, &p.y, &p.depth, &p.conic_a, &p.conic_b, &p.conic_c, &p.opacity}) v->resize(n);
+  p.rgb.resize(3 * n);
+  p.extent_x.resize(n);
+  p.extent_y.resize(n);
+  const ProjectArgs args{g.means.data(), g.rotations.data(), g.scales.data(), g.opacities.data(), g.sh.data(),
+                         g.sh_degree, &cam, kDilation, antialiased,
+                         p.x.data(), p.y.data(), p.depth.data(), p.conic_a.data(), p.conic_b.data(), p.conic_c.data(),
+                         p.opacity.data(), p.rgb.data(), p.extent_x.data(), p.extent_y.data()};
+  const ProjectRange range = project_kernels(active_isa()).project;
   constexpr std::size_t kChunk = 4096;
   std::atomic<std::size_t> visible{0};
   const std::size_t chunks = (n + kChunk - 1) / kChunk;
   std::vector<std::string> errors(chunks);  // the first bad Gaussian of each chunk
   parallel_for(chunks, threads, [&](std::size_t chunk, int) {
-    std::size_t seen = 0;
-    for (std::size_t i = chunk * kChunk; i < std::min(n, (chunk + 1) * kChunk); ++i) {
+    const std::size_t begin = chunk * kChunk, end = std::min(n, begin + kChunk);
+    const long seen = range(args, begin, end);
+    if (seen >= 0) {
+      visible += std::size_t(seen);
+      return;
+    }
+    for (std::size_t i = begin; i < end && errors[chunk].empty(); ++i) {
       try {
         check_gaussian(g, i);
       } catch (const Error& e) {
         errors[chunk] = e.what();
-        return;
       }
-      const ProjectedOne<float> one = project_one(&g.means[3 * i], &g.rotations[4 * i], &g.scales[3 * i],
-                                                  g.opacities[i], &g.sh[coeffs * 3 * i], g.sh_degree, cam,
-                                                  kDilation, antialiased);
-      const auto [ex, ey] = extent_of(one, cam.width, cam.height);
-      if (ex == 0) continue;
-      p.x[i] = one.x;
-      p.y[i] = one.y;
-      p.depth[i] = one.depth;
-      p.conic_a[i] = one.conic_a;
-      p.conic_b[i] = one.conic_b;
-      p.conic_c[i] = one.conic_c;
-      p.opacity[i] = one.opacity;
-      for (int c = 0; c < 3; ++c) p.rgb[3 * i + c] = one.rgb[c];
-      p.extent_x[i] = ex;
-      p.extent_y[i] = ey;
-      ++seen;
     }
-    visible += seen;
+    if (errors[chunk].empty()) errors[chunk] = "a Gaussian in " + std::to_string(begin) + " to " +
+                                               std::to_string(end - 1) + " has a value out of range";
   });
   for (const std::string& e : errors)
     if (!e.empty()) throw Error(e);
@@ -102,3 +106,13 @@ Projected project(const GaussianView& g, const PinholeCamera& camera, bool antia
 }
 
 }  // namespace drape::splat
+
+namespace drape {
+
+const char* project_path() {
+  Isa built;
+  splat::project_kernels(active_isa(), &built);
+  return isa_name(built);
+}
+
+}  // namespace drape

@@ -1,14 +1,25 @@
 #pragma once
 // Real spherical harmonics up to degree 3 in 3DGS's basis, order and signs.
-#include <Eigen/Core>
-
+// Internal linkage on purpose (an unnamed namespace): the per-instruction-set projection
+// kernels instantiate these on their own vector types, and no copy may stand in for another.
 namespace drape::splat {
+namespace {
+
+// c as an S: a dual number is made from it; a float, or a kernel's vector of floats (which no
+// float converts to), is c - 0.
+template <class S>
+S constant(float c) {
+  if constexpr (__is_class(S))
+    return S(c);
+  else
+    return c - S{};
+}
 
 // The basis at unit direction d: `out` gets (degree + 1)^2 values (any scalar type).
 template <class S>
 void sh_basis(int degree, const S* d, S* out) {
   const S &x = d[0], &y = d[1], &z = d[2];
-  out[0] = S(0.28209479177387814f);
+  out[0] = constant<S>(0.28209479177387814f);
   if (degree < 1) return;
   constexpr float c1 = 0.4886025119029199f;
   out[1] = -c1 * y;
@@ -31,4 +42,5 @@ void sh_basis(int degree, const S* d, S* out) {
   out[15] = -0.5900435899266435f * x * (xx - 3.0f * yy);
 }
 
+}  // namespace
 }  // namespace drape::splat

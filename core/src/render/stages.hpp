@@ -6,6 +6,7 @@
 
 #include "../common/parallel.hpp"
 #include "blend_kernel.hpp"  // the tile size and the alpha thresholds
+#include "project_kernel.hpp"  // CameraConstants, ProjectKernels
 #include "drape/common/isa.hpp"
 #include "drape/render/splat.hpp"
 
@@ -25,6 +26,12 @@ struct Projected {
   bool visible_at(std::size_t i) const { return extent_x[i] > 0; }
   std::size_t visible = 0;
 };
+
+// The camera as project_one takes it.
+CameraConstants camera_constants(const PinholeCamera& camera);
+
+// The projection kernels of `isa` (or the best one built below it), and the path they were built for.
+const ProjectKernels& project_kernels(Isa isa, Isa* built = nullptr);
 
 // Checks each Gaussian's values as it goes, in the same pass: throws drape::Error naming the
 // first bad one.

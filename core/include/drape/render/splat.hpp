@@ -82,7 +82,9 @@ struct RenderImage {
   } stage_ms;
 };
 
-// The instruction-set path the blending kernel takes in this process (drape/common/isa.hpp).
+// The instruction-set paths the projection and blending kernels take in this process
+// (drape/common/isa.hpp).
+const char* project_path();
 const char* blend_path();
 
 // Throws drape::Error naming the first bad input (non-finite values, non-positive scales, zero
