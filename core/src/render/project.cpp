@@ -109,10 +109,6 @@ Projected project(const GaussianView& g, const PinholeCamera& camera, bool antia
 
 namespace drape {
 
-const char* project_path() {
-  Isa built;
-  splat::project_kernels(active_isa(), &built);
-  return isa_name(built);
-}
+const char* project_path() { return path_chosen(splat::project_kernels); }
 
 }  // namespace drape

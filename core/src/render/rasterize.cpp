@@ -27,11 +27,7 @@ const BlendKernels& blend_kernels(Isa isa, Isa* built) {
 
 namespace drape {
 
-const char* blend_path() {
-  Isa built;
-  splat::blend_kernels(active_isa(), &built);
-  return isa_name(built);
-}
+const char* blend_path() { return path_chosen(splat::blend_kernels); }
 
 }  // namespace drape
 

@@ -40,6 +40,13 @@ const Table& table_for(Isa isa, const Table& portable, const Table* avx2, const 
   if (built) *built = got;
   return *table;
 }
+// The name of the path that a kernel table's chooser (table_for's callers) picks for active_isa().
+template <class Table>
+const char* path_chosen(const Table& (*kernels)(Isa isa, Isa* built)) {
+  Isa built;
+  kernels(active_isa(), &built);
+  return isa_name(built);
+}
 // The CPU's model name, as the OS reports it ("" where it does not).
 std::string cpu_model();
 
