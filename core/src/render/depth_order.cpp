@@ -18,11 +18,17 @@ std::vector<std::uint32_t> ascending_order(std::span<const float> keys, std::spa
     bits ^= (bits >> 31) ? 0xFFFFFFFFu : 0x80000000u;  // negative floats reverse, positive ones go above them
     items[k] = std::uint64_t(bits) << 32 | i;
   }
-  for (int shift = 32; shift < 64; shift += 8) {
-    std::size_t counts[257] = {};
-    for (std::uint64_t k : items) ++counts[((k >> shift) & 0xFF) + 1];
-    for (int b = 0; b < 256; ++b) counts[b + 1] += counts[b];
-    for (std::uint64_t k : items) swap[counts[(k >> shift) & 0xFF]++] = k;
+  // The four digits' histograms in one pass; a digit all keys share (a scene's depths often
+  // share the top byte) needs no pass of its own.
+  std::vector<std::size_t> counts(4 * 257, 0);
+  for (std::uint64_t k : items)
+    for (int digit = 0; digit < 4; ++digit) ++counts[257 * digit + ((k >> (32 + 8 * digit)) & 0xFF) + 1];
+  for (int digit = 0; digit < 4; ++digit) {
+    std::size_t* count = &counts[257 * digit];
+    const int shift = 32 + 8 * digit;
+    if (n == 0 || count[((items[0] >> shift) & 0xFF) + 1] == n) continue;
+    for (int b = 0; b < 256; ++b) count[b + 1] += count[b];
+    for (std::uint64_t k : items) swap[count[(k >> shift) & 0xFF]++] = k;
     items.swap(swap);
   }
   std::vector<std::uint32_t> order(n);

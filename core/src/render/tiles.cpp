@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <memory>
 #include <numeric>
 #include <string>
 
@@ -42,8 +43,15 @@ TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory
   const auto sort_start = std::chrono::steady_clock::now();
   const std::vector<std::uint32_t> order = depth_order(p);
   bins.sort_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - sort_start).count();
-  const std::size_t m = order.size();
-  std::vector<TileRect> rects(m);
+  const std::size_t m = order.size(), n = p.extent_x.size();
+  // Each Gaussian's tiles, in index order (the projection's arrays read in sequence): the
+  // passes below, in depth order, then read one rectangle where they would read four arrays.
+  const auto rects = std::make_unique_for_overwrite<TileRect[]>(n);  // each visible one's written below
+  constexpr std::size_t kChunk = 16384;
+  parallel_for((n + kChunk - 1) / kChunk, threads, [&](std::size_t chunk, int) {
+    for (std::size_t i = chunk * kChunk; i < std::min(n, (chunk + 1) * kChunk); ++i)
+      if (p.visible_at(i)) rects[i] = tile_rect(p.x[i], p.y[i], p.extent_x[i], p.extent_y[i], bins.tiles_x, bins.tiles_y);
+  });
   // The depth-ordered list cut into one run per thread: each counts and then deals its run, and
   // a tile's slots for run k follow those for run k - 1, so every list stays in depth order.
   const std::size_t parts = std::size_t(std::max(1, threads));
@@ -52,8 +60,7 @@ TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory
   parallel_for(parts, threads, [&](std::size_t part, int) {
     std::uint32_t* count = counts[part].data();
     for (std::size_t k = run(part).first; k < run(part).second; ++k) {
-      const std::uint32_t i = order[k];
-      const TileRect r = rects[k] = tile_rect(p.x[i], p.y[i], p.extent_x[i], p.extent_y[i], bins.tiles_x, bins.tiles_y);
+      const TileRect& r = rects[order[k]];
       for (int ty = r.y0; ty < r.y1; ++ty)
         for (int tx = r.x0; tx < r.x1; ++tx) ++count[std::size_t(ty) * bins.tiles_x + tx];
     }
@@ -82,7 +89,7 @@ TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory
   parallel_for(parts, threads, [&](std::size_t part, int) {
     std::uint32_t* cursor = cursors[part].data();
     for (std::size_t k = run(part).first; k < run(part).second; ++k) {
-      const TileRect& r = rects[k];
+      const TileRect& r = rects[order[k]];
       for (int ty = r.y0; ty < r.y1; ++ty)
         for (int tx = r.x0; tx < r.x1; ++tx) bins.ids[cursor[std::size_t(ty) * bins.tiles_x + tx]++] = order[k];
     }
