@@ -6,6 +6,7 @@
 #include <cmath>
 #include <string>
 
+#include "blend_span.hpp"
 #include "drape/error.hpp"
 #include "project_kernel.hpp"
 #include "stages.hpp"
@@ -37,6 +38,23 @@ void check_gaussian(const GaussianView& g, std::size_t i) {
   const std::size_t k = std::size_t(g.coefficients()) * 3;
   for (std::size_t j = 0; j < k; ++j)
     if (!std::isfinite(g.sh[k * i + j])) throw Error("Gaussian " + std::to_string(i) + ": its SH coefficients are not finite");
+}
+
+// The packed copy of the visible Gaussians, its span terms in double (set_span_terms).
+std::unique_ptr<Packed[]> pack(const Projected& p, int threads) {
+  const std::size_t n = p.extent_x.size();
+  auto packed = std::make_unique_for_overwrite<Packed[]>(n);  // every visible one's written below
+  constexpr std::size_t kChunk = 16384;
+  parallel_for((n + kChunk - 1) / kChunk, threads, [&](std::size_t chunk, int) {
+    for (std::size_t i = chunk * kChunk; i < std::min(n, (chunk + 1) * kChunk); ++i) {
+      if (!p.visible_at(i)) continue;  // in no tile's list
+      Packed& q = packed[i];
+      q = {p.x[i], p.y[i], p.conic_a[i], p.conic_b[i], p.conic_c[i], p.opacity[i], p.depth[i],
+           p.rgb[3 * i], p.rgb[3 * i + 1], p.rgb[3 * i + 2], 0, 0, 0, 0, p.extent_y[i]};
+      set_span_terms(q, reach_of(p.opacity[i]));
+    }
+  });
+  return packed;
 }
 
 }  // namespace
@@ -102,6 +120,7 @@ Projected project(const GaussianView& g, const PinholeCamera& camera, bool antia
   for (const std::string& e : errors)
     if (!e.empty()) throw Error(e);
   p.visible = visible;
+  p.packed = pack(p, threads);
   return p;
 }
 

@@ -1,11 +1,10 @@
-// Stage 3: front-to-back alpha blending, one 16x16 tile per task. The projected Gaussians are
-// packed one per cache line, then each tile is blended by the kernel of the instruction set in
-// use (blend_kernel.cpp, built once per set). Its backward pass is rasterize_backward.cpp.
+// Stage 3: front-to-back alpha blending, one 16x16 tile per task, each by the kernel of the
+// instruction set in use (blend_kernel.cpp, built once per set), over the projection's packed
+// copy. Its backward pass is rasterize_backward.cpp.
 #include <algorithm>
 #include <memory>
 
 #include "blend_kernel.hpp"
-#include "blend_span.hpp"
 #include "drape/common/isa.hpp"
 #include "stages.hpp"
 
@@ -33,27 +32,10 @@ const char* blend_path() { return path_chosen(splat::blend_kernels); }
 
 namespace drape::splat {
 
-std::unique_ptr<Packed[]> pack(const Projected& p, int threads) {
-  const std::size_t n = p.extent_x.size();
-  auto packed = std::make_unique_for_overwrite<Packed[]>(n);  // every visible one's written below
-  constexpr std::size_t kChunk = 16384;
-  parallel_for((n + kChunk - 1) / kChunk, threads, [&](std::size_t chunk, int) {
-    for (std::size_t i = chunk * kChunk; i < std::min(n, (chunk + 1) * kChunk); ++i) {
-      if (!p.visible_at(i)) continue;  // in no tile's list
-      Packed& q = packed[i];
-      q = {p.x[i], p.y[i], p.conic_a[i], p.conic_b[i], p.conic_c[i], p.opacity[i], p.depth[i],
-           p.rgb[3 * i], p.rgb[3 * i + 1], p.rgb[3 * i + 2], 0, 0, 0, 0, p.extent_y[i]};
-      set_span_terms(q, reach_of(p.opacity[i]));
-    }
-  });
-  return packed;
-}
-
 void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& cam, const RenderOptions& options,
                int threads, RenderImage& out, Trace* trace) {
   const std::size_t tiles = std::size_t(bins.tiles_x) * bins.tiles_y;
-  const std::unique_ptr<Packed[]> packed = pack(p, threads);
-  const BlendArgs args{cam.width, cam.height, bins.tiles_x, bins.offsets.data(), bins.ids.data(), packed.get(),
+  const BlendArgs args{cam.width, cam.height, bins.tiles_x, bins.offsets.data(), bins.ids.data(), p.packed.get(),
                        options.occluder_depth.empty() ? nullptr : options.occluder_depth.data(),
                        {options.background[0], options.background[1], options.background[2]},
                        out.rgb.data(), out.alpha.data(), out.depth.data(), out.median_depth.data(),

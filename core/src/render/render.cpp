@@ -179,11 +179,10 @@ GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const
   check_image_gradient(d_rgb, 3 * pixels, "rgb");
   check_image_gradient(d_alpha, pixels, "alpha");
   check_image_gradient(d_depth, pixels, "depth");
-  // Per thread, the projected gradients; once, the Gaussians' own and their packed copy.
+  // Per thread, the projected gradients; once, the Gaussians' own.
   const int threads = thread_count(options.threads);
   const std::size_t extra = sizeof(float) * (std::size_t(threads) * splat::kProjectedGrads + 11 +
-                                             3 * std::size_t(gaussians.coefficients())) +
-                            sizeof(splat::Packed);
+                                             3 * std::size_t(gaussians.coefficients()));
   const RenderState::Data* kept = forward ? RenderStateAccess::data(*forward) : nullptr;
   if (forward && !kept) throw Error("the render state holds no forward render");
   if (kept && !kept->matches(gaussians, camera, options))

@@ -25,6 +25,9 @@ struct Projected {
   std::vector<int> extent_x, extent_y;
   bool visible_at(std::size_t i) const { return extent_x[i] > 0; }
   std::size_t visible = 0;
+  // The same, one cache line per visible Gaussian with its row spans' terms, for the tile lists
+  // and the blending kernels (blend_span.hpp); indexed as the arrays are.
+  std::unique_ptr<Packed[]> packed;
 };
 
 // The camera as project_one takes it.
@@ -59,9 +62,6 @@ struct Trace {
   std::vector<float> transmittance;   // final T
   std::vector<std::uint32_t> end;     // one past the last fragment that contributed, in the tile's list
 };
-
-// The visible Gaussians in the blending kernels' layout, indexed as p is (rasterize.cpp).
-std::unique_ptr<Packed[]> pack(const Projected& p, int threads);
 
 // The blending kernels of `isa` (or the best one built below it), and the path they were built for.
 const BlendKernels& blend_kernels(Isa isa, Isa* built = nullptr);
