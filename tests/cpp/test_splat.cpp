@@ -170,6 +170,7 @@ TEST(Splat, EveryInstructionSetPathMatchesTheReferenceAndTheOthers) {
   std::vector<RenderImage> images;
   test::for_each_isa([&](Isa isa) {
     EXPECT_EQ(std::string(blend_path()), isa_name(std::min(isa, Isa::kAvx512)));  // AMX blends with AVX-512
+    EXPECT_EQ(std::string(project_path()), isa_name(std::min(isa, Isa::kAvx512)));
     images.push_back(render_gaussians(g, c, o));
     expect_images_near(images.back(), ref, 1e-4f);
     expect_images_near(render_gaussians(g, c, occluded), ref_occluded, 1e-4f);

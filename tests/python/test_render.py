@@ -42,7 +42,8 @@ def _settings(s, cam):
 @pytest.mark.parametrize("coefficients", [1, 4, 9, 16])
 @pytest.mark.parametrize("setting", range(len(SETTINGS)))
 def test_the_core_matches_the_pytorch_implementation(coefficients, setting, isa):
-    assert drape._core.system()["kernels"]["splat blending"] == ("avx512" if isa == "amx" else isa)
+    kernels = drape._core.system()["kernels"]
+    assert kernels["splat projection"] == kernels["splat blending"] == ("avx512" if isa == "amx" else isa)
     cam = camera()
     args, s = scene(coefficients=coefficients, seed=coefficients), _settings(SETTINGS[setting], cam)
     core = rendering.render_gaussians(*args, cam, **s)
