@@ -221,6 +221,24 @@ TEST(Splat, TheRowSpansNeverLeaveOutAFragmentThatCounts) {
   EXPECT_GT(left_out, pixels * 9 / 10);
 }
 
+// A Gaussian so large that its projected covariance's determinant overflows float is culled
+// (its conic would be 0 and its row spans NaN), on every path; the image stays finite.
+TEST(Splat, AGaussianWhoseCovarianceOverflowsIsCulled) {
+  const PinholeCamera c = camera(40, 30);
+  GaussianCloud g;
+  g.means = {0, 0, 3, 0.2f, 0, 3};
+  g.rotations = {1, 0, 0, 0, 1, 0, 0, 0};
+  g.scales = {1e9f, 1e9f, 1e9f, 0.1f, 0.1f, 0.1f};  // covariance entries finite, their products not
+  g.opacities = {0.9f, 0.8f};
+  g.sh.assign(6, 0.5f);
+  test::for_each_isa([&](Isa) {
+    const RenderImage img = render_gaussians(g, c);
+    EXPECT_EQ(img.visible, 1u);
+    for (float v : img.rgb) ASSERT_TRUE(std::isfinite(v));
+    EXPECT_GT(*std::max_element(img.alpha.begin(), img.alpha.end()), 0.5f);  // the small one renders
+  });
+}
+
 TEST(Splat, OneIsotropicGaussianHasTheAnalyticFootprint) {
   PinholeCamera c = camera(65, 65);
   c.world_to_camera = Eigen::Matrix4d::Identity();

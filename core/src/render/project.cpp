@@ -83,7 +83,7 @@ const ProjectKernels& project_kernels(Isa isa, Isa* built) {
 #endif
 }
 
-Projected project(const GaussianView& g, const PinholeCamera& camera, bool antialiased, int threads) {
+Projected project(const GaussianView& g, const PinholeCamera& camera, bool antialiased, int threads, Isa isa) {
   const std::size_t n = g.size();
   const CameraConstants cam = camera_constants(camera);
   Projected p;
@@ -95,7 +95,7 @@ Projected project(const GaussianView& g, const PinholeCamera& camera, bool antia
                          g.sh_degree, &cam, kDilation, antialiased,
                          p.x.data(), p.y.data(), p.depth.data(), p.conic_a.data(), p.conic_b.data(), p.conic_c.data(),
                          p.opacity.data(), p.rgb.data(), p.extent_x.data(), p.extent_y.data()};
-  const ProjectRange range = project_kernels(active_isa()).project;
+  const ProjectRange range = project_kernels(isa).project;
   constexpr std::size_t kChunk = 4096;
   std::atomic<std::size_t> visible{0};
   const std::size_t chunks = (n + kChunk - 1) / kChunk;

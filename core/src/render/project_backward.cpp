@@ -8,7 +8,7 @@
 namespace drape::splat {
 
 void project_backward(const GaussianView& g, const PinholeCamera& camera, bool antialiased, const Projected& p,
-                      const std::vector<float>& grads, int threads, GaussianGradients& out) {
+                      const std::vector<float>& grads, int threads, Isa isa, GaussianGradients& out) {
   const std::size_t n = g.size();
   const CameraConstants cam = camera_constants(camera);
   out.means.resize(3 * n);
@@ -20,7 +20,7 @@ void project_backward(const GaussianView& g, const PinholeCamera& camera, bool a
                                  g.sh.data(), g.sh_degree, &cam, kDilation, antialiased, p.extent_x.data(),
                                  grads.data(), out.means.data(), out.rotations.data(), out.scales.data(),
                                  out.opacities.data(), out.sh.data()};
-  const ProjectBackwardRange backward = project_kernels(active_isa()).backward;
+  const ProjectBackwardRange backward = project_kernels(isa).backward;
   constexpr std::size_t kChunk = 1024;
   parallel_for((n + kChunk - 1) / kChunk, threads, [&](std::size_t chunk, int) {
     backward(args, chunk * kChunk, std::min(n, (chunk + 1) * kChunk));

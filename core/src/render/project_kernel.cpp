@@ -64,7 +64,7 @@ inline Dual operator*(const Dual& a, const Dual& b) {
 }
 inline Dual operator/(const Dual& a, const Dual& b) {
   const F inv = 1.0f / b.v;
-  Dual r = make(a.v * inv);
+  Dual r = make(a.v / b.v);  // the value as the forward pass divides it
   for (int k = 0; k < kPartials; ++k) r.d[k] = (a.d[k] - r.v * b.d[k]) * inv;
   return r;
 }
@@ -138,7 +138,7 @@ long project_range(const ProjectArgs& a, std::size_t begin, std::size_t end) {
   const CameraConstants& cam = *a.camera;
   const int coefficients = (a.sh_degree + 1) * (a.sh_degree + 1);
   // Bounded by the image's diagonal: a camera inside a Gaussian covers the image, no more.
-  const float limit = __builtin_sqrtf(float(cam.width) * float(cam.width) + float(cam.height) * float(cam.height));
+  const float limit = simd::sqrt(simd::splat(float(cam.width) * float(cam.width) + float(cam.height) * float(cam.height)))[0];
   long visible_count = 0;
   for (std::size_t base = begin; base < end; base += kLanes) {
     std::size_t i[kLanes];
@@ -154,7 +154,9 @@ long project_range(const ProjectArgs& a, std::size_t begin, std::size_t end) {
     for (int c = 0; c < 3; ++c) ok &= finite(mean[c]) & finite(scale[c]) & (scale[c] > 0.0f);
     F q2{}, sh_sum{};
     for (const F& q : quat) q2 += q * q, ok &= finite(q);
-    ok &= q2 > 1e-12f;
+    // Half check_gaussian's bound: the two sum q2 with and without fused multiply-adds, and a
+    // chunk the kernel refuses must hold one that check_gaussian names.
+    ok &= q2 > 0.5e-12f;
     for (int c = 0; c < 3 * coefficients; ++c) sh_sum += sh[c] * 0.0f;  // NaN where one is not finite
     ok &= sh_sum == 0.0f;
     if (simd::mask_bits(ok) != (1u << kLanes) - 1) return -1;

@@ -82,8 +82,9 @@ ProjectedOne<S> project_one(const S* mean, const S* quat, const S* scale, const 
   a = a + dilation;
   c = c + dilation;
   const S det = a * c - b * b;
-  // Every lane is computed; those behind the near plane or degenerate are marked, not skipped.
-  out.in_front = (t[2] >= cam.near) & (det > 0.0f);
+  // Every lane is computed; those behind the near plane or degenerate (a determinant that is
+  // not positive, or that overflows: its conic would be 0, its row spans NaN) are marked.
+  out.in_front = (t[2] >= cam.near) & (det > 0.0f) & (det < __builtin_inff());
   out.cov_a = a;
   out.cov_b = b;
   out.cov_c = c;

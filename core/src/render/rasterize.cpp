@@ -33,14 +33,14 @@ const char* blend_path() { return path_chosen(splat::blend_kernels); }
 namespace drape::splat {
 
 void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& cam, const RenderOptions& options,
-               int threads, RenderImage& out, Trace* trace) {
+               int threads, Isa isa, RenderImage& out, Trace* trace) {
   const std::size_t tiles = std::size_t(bins.tiles_x) * bins.tiles_y;
   const BlendArgs args{cam.width, cam.height, bins.tiles_x, bins.offsets.data(), bins.ids.data(), p.packed.get(),
                        options.occluder_depth.empty() ? nullptr : options.occluder_depth.data(),
                        {options.background[0], options.background[1], options.background[2]},
                        out.rgb.data(), out.alpha.data(), out.depth.data(), out.median_depth.data(),
                        trace ? trace->transmittance.data() : nullptr, trace ? trace->end.data() : nullptr};
-  const BlendTile blend = blend_kernels(active_isa()).pick(args.occluder != nullptr, trace != nullptr);
+  const BlendTile blend = blend_kernels(isa).pick(args.occluder != nullptr, trace != nullptr);
   parallel_for(tiles, threads, [&](std::size_t tile, int) { blend(tile, args); });
 }
 

@@ -9,7 +9,7 @@
 namespace drape::splat {
 
 std::vector<float> rasterize_backward(const Projected& p, const TileBins& bins, const PinholeCamera& cam,
-                                      const RenderOptions& options, int threads, const RenderImage& forward,
+                                      const RenderOptions& options, int threads, Isa isa, const RenderImage& forward,
                                       const Trace& trace, const float* d_rgb, const float* d_alpha,
                                       const float* d_depth, std::size_t& memory_bytes) {
   const std::size_t n = p.extent_x.size(), tiles = std::size_t(bins.tiles_x) * bins.tiles_y;
@@ -21,7 +21,7 @@ std::vector<float> rasterize_backward(const Projected& p, const TileBins& bins, 
                                {options.background[0], options.background[1], options.background[2]},
                                trace.transmittance.data(), trace.end.data(), forward.depth.data(),
                                d_rgb, d_alpha, d_depth};
-  const BlendKernels& kernels = blend_kernels(active_isa());
+  const BlendKernels& kernels = blend_kernels(isa);
   const BlendBackwardTile backward = args.occluder ? kernels.occluded_backward : kernels.backward;
   parallel_for(tiles, workers, [&](std::size_t tile, int worker) {
     backward(tile, args, per_thread[std::size_t(worker)].data());

@@ -60,6 +60,7 @@ double milliseconds(Clock::time_point a, Clock::time_point b) { return std::chro
 
 struct Prepared {
   int threads;
+  Isa isa;  // the kernels' path, for every pass of this render
   std::size_t fixed;
   splat::Projected projected;
   splat::TileBins bins;
@@ -84,7 +85,8 @@ Prepared prepare(const GaussianView& gaussians, const PinholeCamera& camera, con
                 std::to_string(camera.height) + " needs " + std::to_string(fixed >> 20) +
                 " MiB of working memory, more than the limit of " + std::to_string(options.memory_limit >> 20) + " MiB");
   const auto start = Clock::now();
-  Prepared p{threads, fixed, splat::project(gaussians, camera, options.antialiased, threads), {}, {}};
+  const Isa isa = active_isa();
+  Prepared p{threads, isa, fixed, splat::project(gaussians, camera, options.antialiased, threads, isa), {}, {}};
   const auto projected = Clock::now();
   p.bins = splat::bin_tiles(p.projected, camera.width, camera.height, options.memory_limit - fixed, threads);
   RenderImage& out = p.image;
@@ -156,7 +158,7 @@ RenderImage render_gaussians(const GaussianView& gaussians, const PinholeCamera&
   splat::Trace trace;
   if (keep) trace = {std::vector<float>(pixels), std::vector<std::uint32_t>(pixels)};
   const auto start = Clock::now();
-  splat::rasterize(p.projected, p.bins, camera, options, p.threads, p.image, keep ? &trace : nullptr);
+  splat::rasterize(p.projected, p.bins, camera, options, p.threads, p.isa, p.image, keep ? &trace : nullptr);
   p.image.stage_ms.blend = milliseconds(start, Clock::now());
   if (!keep) return std::move(p.image);
   RenderImage image = std::move(p.image);
@@ -194,7 +196,7 @@ GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const
   if (!kept) {
     computed = prepare(gaussians, camera, options, extra);
     computed_trace = {std::vector<float>(pixels), std::vector<std::uint32_t>(pixels)};
-    splat::rasterize(computed.projected, computed.bins, camera, options, computed.threads, computed.image,
+    splat::rasterize(computed.projected, computed.bins, camera, options, computed.threads, computed.isa, computed.image,
                      &computed_trace);
   } else {  // the arrays the gradients are pulled back through, and the backward's own memory
     check_sizes(gaussians);
@@ -210,9 +212,9 @@ GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const
   GaussianGradients out;
   std::size_t buffers = 0;
   const std::vector<float> projected_grads = splat::rasterize_backward(
-      p.projected, p.bins, camera, options, threads, image, trace, d_rgb.empty() ? nullptr : d_rgb.data(),
+      p.projected, p.bins, camera, options, threads, p.isa, image, trace, d_rgb.empty() ? nullptr : d_rgb.data(),
       d_alpha.empty() ? nullptr : d_alpha.data(), d_depth.empty() ? nullptr : d_depth.data(), buffers);
-  splat::project_backward(gaussians, camera, options.antialiased, p.projected, projected_grads, threads, out);
+  splat::project_backward(gaussians, camera, options.antialiased, p.projected, projected_grads, threads, p.isa, out);
   out.memory_bytes = image.memory_bytes + buffers + pixels * 2 * sizeof(float) +
                      sizeof(float) * (gaussians.size() * 11 + gaussians.sh.size());
   return out;

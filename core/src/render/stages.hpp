@@ -38,7 +38,7 @@ const ProjectKernels& project_kernels(Isa isa, Isa* built = nullptr);
 
 // Checks each Gaussian's values as it goes, in the same pass: throws drape::Error naming the
 // first bad one.
-Projected project(const GaussianView& g, const PinholeCamera& camera, bool antialiased, int threads);
+Projected project(const GaussianView& g, const PinholeCamera& camera, bool antialiased, int threads, Isa isa);
 
 // Gaussians per tile, each tile's list front to back (tiles.cpp).
 struct TileBins {
@@ -66,16 +66,18 @@ struct Trace {
 // The blending kernels of `isa` (or the best one built below it), and the path they were built for.
 const BlendKernels& blend_kernels(Isa isa, Isa* built = nullptr);
 
+// The kernels of `isa` blend (a kept state's backward pass takes the forward's, so that both
+// round alike).
 void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& camera, const RenderOptions& options,
-               int threads, RenderImage& out, Trace* trace = nullptr);
+               int threads, Isa isa, RenderImage& out, Trace* trace = nullptr);
 
 std::vector<float> rasterize_backward(const Projected& p, const TileBins& bins, const PinholeCamera& camera,
-                                      const RenderOptions& options, int threads, const RenderImage& forward,
+                                      const RenderOptions& options, int threads, Isa isa, const RenderImage& forward,
                                       const Trace& trace, const float* d_rgb, const float* d_alpha,
                                       const float* d_depth, std::size_t& memory_bytes);
 
 // Chain rule through project_one (forward-mode dual numbers), into `out`.
 void project_backward(const GaussianView& g, const PinholeCamera& camera, bool antialiased, const Projected& p,
-                      const std::vector<float>& projected_grads, int threads, GaussianGradients& out);
+                      const std::vector<float>& projected_grads, int threads, Isa isa, GaussianGradients& out);
 
 }  // namespace drape::splat
