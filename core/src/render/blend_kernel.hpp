@@ -1,7 +1,7 @@
 #pragma once
 // Stage 3's inner kernels, front-to-back blending of one 16x16 tile and its backward pass, built once per instruction
 // set (blend_kernel.cpp with DRAPE_KERNEL_NS and that set's flags) and chosen at run time
-// (rasterize.cpp). Only plain data crosses this boundary, and this header includes nothing else: the per-ISA translation units include
+// (rasterize.cpp, rasterize_backward.cpp). Only plain data crosses this boundary, and this header includes nothing else: the per-ISA translation units include
 // no Eigen and no standard-library templates, whose out-of-line copies compiled for a wider
 // instruction set could otherwise be the ones the linker keeps for the whole library.
 #include <cstddef>

@@ -1,6 +1,6 @@
 #pragma once
 // Which pixels of a tile row a Gaussian can reach: shared by every instruction-set build of the
-// blending kernel, the packing in rasterize.cpp, the backward pass and the tests. Its functions
+// blending kernels (forward and backward), the packing in project.cpp and the tests. Its functions
 // have internal linkage (an unnamed namespace) on purpose: each build compiles its own copy for
 // its own instruction set, and no copy can stand in for another at link time.
 #include "blend_kernel.hpp"

@@ -1,6 +1,7 @@
 // Built once per instruction set, DRAPE_KERNEL_NS naming it (CMakeLists.txt gives each build its
 // flags): project_one on the build's vectors, one Gaussian per lane, with each Gaussian's
-// checks and its opacity-aware extent.
+// checks and its opacity-aware extent; and its backward pass, project_one on dual numbers over
+// those vectors.
 #include "../common/simd.hpp"
 #include "blend_kernel.hpp"  // kMinAlpha, kProjectedGrads
 #include "project_kernel.hpp"
