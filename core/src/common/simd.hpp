@@ -75,11 +75,13 @@ inline unsigned mask_bits(I m) {
   return bits;
 #endif
 }
+// yes where mask (a comparison's result) is set, else no.
+inline F select(I mask, F yes, F no) { return F((U(yes) & U(mask)) | (U(no) & ~U(mask))); }
 inline F min(F a, F b) { return a < b ? a : b; }
 inline F max(F a, F b) { return a > b ? a : b; }
 inline F sqrt(F a) {
 #if defined(__AVX512F__)
-  return _mm512_sqrt_ps(a);
+  return _mm512_mask_sqrt_ps(a, 0xFFFF, a);  // _mm512_sqrt_ps trips GCC 12 on its own undefined operand
 #elif defined(__AVX__)
   return _mm256_sqrt_ps(a);
 #elif defined(__SSE2__)

@@ -34,7 +34,6 @@ constexpr Mask each_field() {
 constexpr Mask kEachField = each_field();  // times a 16-bit set of rows: those rows of every vector
 
 inline int clamp_int(int v, int lo, int hi) { return v < lo ? lo : v > hi ? hi : v; }
-inline F select(I mask, F yes, F no) { return F((U(yes) & U(mask)) | (U(no) & ~U(mask))); }
 
 // pixel_span on a vector of rows.
 struct VectorSpanMath {
@@ -131,14 +130,14 @@ void blend_tile(std::size_t tile, const BlendArgs& a) {
       if (simd::mask_bits(valid) == 0) continue;
       const F T = simd::load(s.T + at), next = T * (1.0f - alpha);
       const I stop = valid & (next < kMinTransmittance), take = valid & ~stop;
-      const F w = select(take, alpha * T, F{});
+      const F w = simd::select(take, alpha * T, F{});
       simd::store(s.r + at, simd::load(s.r + at) + w * q.r);
       simd::store(s.g + at, simd::load(s.g + at) + w * q.g);
       simd::store(s.b + at, simd::load(s.b + at) + w * q.b);
       simd::store(s.d + at, simd::load(s.d + at) + w * q.depth);
       const I median = take & (T > 0.5f) & (next <= 0.5f);
-      simd::store(s.median + at, select(median, simd::splat(q.depth), simd::load(s.median + at)));
-      simd::store(s.T + at, select(take, next, T));
+      simd::store(s.median + at, simd::select(median, simd::splat(q.depth), simd::load(s.median + at)));
+      simd::store(s.T + at, simd::select(take, next, T));
       if constexpr (Traced) {
         const U end = simd::load_u32(s.end + at);
         simd::store_u32(s.end + at, (U(take) & (j + 1)) | (~U(take) & end));
@@ -257,15 +256,15 @@ void blend_backward_tile(std::size_t tile, const BlendBackwardArgs& a, float* gr
       F g_alpha = gr * (q.r * T_front - br * keep) + gg * (q.g * T_front - bg * keep) +
                   gb * (q.b * T_front - bb * keep) + gz * (q.depth * T_front - bz * keep) +
                   simd::load(s.d_final + at) * keep;
-      const F w_valid = select(valid, w, F{});
+      const F w_valid = simd::select(valid, w, F{});
       d_red += gr * w_valid, d_green += gg * w_valid, d_blue += gb * w_valid, d_depth += gz * w_valid;
       simd::store(s.behind_r + at, br + q.r * w_valid);
       simd::store(s.behind_g + at, bg + q.g * w_valid);
       simd::store(s.behind_b + at, bb + q.b * w_valid);
       simd::store(s.behind_depth + at, bz + q.depth * w_valid);
-      simd::store(s.T + at, select(valid, T_front, T));
+      simd::store(s.T + at, simd::select(valid, T_front, T));
       // A clamped alpha passes no gradient to the opacity or the shape.
-      g_alpha = select(valid & (raw < kMaxAlpha), g_alpha, F{});
+      g_alpha = simd::select(valid & (raw < kMaxAlpha), g_alpha, F{});
       d_opacity += g_alpha * G;
       const F g_power = g_alpha * alpha;
       d_x += g_power * (q.conic_a * dx + q.conic_b * dy);

@@ -88,9 +88,8 @@ inline I operator<(const Dual& a, float b) { return a.v < b; }
 inline I operator>(const Dual& a, float b) { return a.v > b; }
 inline I operator>=(const Dual& a, float b) { return a.v >= b; }
 inline Dual pick(I condition, const Dual& a, const Dual& b) {
-  const auto choose = [&](F x, F y) { return F((I(x) & condition) | (I(y) & ~condition)); };
-  Dual r = make(choose(a.v, b.v));
-  for (int k = 0; k < kPartials; ++k) r.d[k] = choose(a.d[k], b.d[k]);
+  Dual r = make(simd::select(condition, a.v, b.v));
+  for (int k = 0; k < kPartials; ++k) r.d[k] = simd::select(condition, a.d[k], b.d[k]);
   return r;
 }
 
