@@ -28,12 +28,7 @@ namespace {
 // path they were built for. Asked on worker threads too, so a bad DRAPE_ISA reads as the
 // portable path here.
 const Kernels& kernels(Isa* built = nullptr) {
-#ifdef DRAPE_X86_KERNELS
-  return table_for(active_isa_or_portable(), kernel_portable::kernels, &kernel_avx2::kernels, &kernel_avx512::kernels,
-                   built);
-#else
-  return table_for<Kernels>(active_isa_or_portable(), kernel_portable::kernels, nullptr, nullptr, built);
-#endif
+  return table_for<Kernels>(active_isa_or_portable(), kernel_portable::kernels, DRAPE_WIDER_KERNELS(, kernels), built);
 }
 
 constexpr long kRowBlock = 256;  // rows of an attention task

@@ -27,12 +27,7 @@ using dense::kPairWidth;
 
 // The panel kernels for `isa`, or for the best path below it that this build has.
 const dense::Kernels& kernels_for(Isa isa, Isa* built = nullptr) {
-#ifdef DRAPE_X86_KERNELS
-  return table_for(isa, dense::kernel_portable::kernels, &dense::kernel_avx2::kernels, &dense::kernel_avx512::kernels,
-                   built);
-#else
-  return table_for<dense::Kernels>(isa, dense::kernel_portable::kernels, nullptr, nullptr, built);
-#endif
+  return table_for<dense::Kernels>(isa, dense::kernel_portable::kernels, DRAPE_WIDER_KERNELS(dense::, kernels), built);
 }
 
 // Worker threads ask too: a bad DRAPE_ISA reads as the portable path here.

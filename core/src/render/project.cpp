@@ -76,11 +76,7 @@ CameraConstants camera_constants(const PinholeCamera& c) {
 }
 
 const ProjectKernels& project_kernels(Isa isa, Isa* built) {
-#ifdef DRAPE_X86_KERNELS
-  return table_for(isa, kernel_portable::project, &kernel_avx2::project, &kernel_avx512::project, built);
-#else
-  return table_for<ProjectKernels>(isa, kernel_portable::project, nullptr, nullptr, built);
-#endif
+  return table_for<ProjectKernels>(isa, kernel_portable::project, DRAPE_WIDER_KERNELS(, project), built);
 }
 
 Projected project(const GaussianView& g, const PinholeCamera& camera, bool antialiased, int threads, Isa isa) {

@@ -15,11 +15,7 @@ namespace kernel_avx2 { extern const BlendKernels blend; }
 namespace kernel_avx512 { extern const BlendKernels blend; }
 
 const BlendKernels& blend_kernels(Isa isa, Isa* built) {
-#ifdef DRAPE_X86_KERNELS
-  return table_for(isa, kernel_portable::blend, &kernel_avx2::blend, &kernel_avx512::blend, built);
-#else
-  return table_for<BlendKernels>(isa, kernel_portable::blend, nullptr, nullptr, built);
-#endif
+  return table_for<BlendKernels>(isa, kernel_portable::blend, DRAPE_WIDER_KERNELS(, blend), built);
 }
 
 }  // namespace drape::splat

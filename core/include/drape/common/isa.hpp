@@ -40,6 +40,14 @@ const Table& table_for(Isa isa, const Table& portable, const Table* avx2, const 
   if (built) *built = got;
   return *table;
 }
+// table_for's avx2 and avx512 arguments in the core's own sources: the tables `name` of the
+// namespaces kernel_avx2 and kernel_avx512 (under `scope`, which may be empty) where the core
+// builds them (x86-64, DRAPE_X86_KERNELS), null elsewhere.
+#ifdef DRAPE_X86_KERNELS
+#define DRAPE_WIDER_KERNELS(scope, name) &scope kernel_avx2::name, &scope kernel_avx512::name
+#else
+#define DRAPE_WIDER_KERNELS(scope, name) nullptr, nullptr
+#endif
 // The name of the path that a kernel table's chooser (table_for's callers) picks for active_isa().
 template <class Table>
 const char* path_chosen(const Table& (*kernels)(Isa isa, Isa* built)) {
