@@ -122,11 +122,14 @@ inline PinholeCamera camera_of(const DoubleArray& K, const DoubleArray& world_to
 }
 
 // A vector handed to numpy without a copy (a full-resolution render is tens of MB).
-inline pybind11::array_t<float> image_array(std::vector<float>&& v, int height, int width, int channels) {
+// The array owns the vector's block (a pooled one goes back to the pool when numpy frees it).
+template <class Allocator>
+pybind11::array_t<float> image_array(std::vector<float, Allocator>&& v, int height, int width, int channels) {
+  using Vector = std::vector<float, Allocator>;
   std::vector<pybind11::ssize_t> shape{height, width};
   if (channels > 1) shape.push_back(channels);
-  auto* owned = new std::vector<float>(std::move(v));
-  pybind11::capsule free_it(owned, [](void* p) { delete static_cast<std::vector<float>*>(p); });
+  auto* owned = new Vector(std::move(v));
+  pybind11::capsule free_it(owned, [](void* p) { delete static_cast<Vector*>(p); });
   return pybind11::array_t<float>(shape, owned->data(), free_it);
 }
 

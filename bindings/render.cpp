@@ -68,11 +68,11 @@ void write_layers(const std::string& path, const FloatArray& rgb, const std::opt
   RenderImage img;
   img.height = int(rgb.shape(0));
   img.width = int(rgb.shape(1));
-  img.rgb = copy_of(rgb);
+  img.rgb.assign(rgb.data(), rgb.data() + rgb.size());
   const auto layer = [&](const std::optional<FloatArray>& a, const char* name) {
-    if (!a) return std::vector<float>();
+    if (!a) return PooledVector<float>();
     check_shape(*a, {img.height, img.width}, name);
-    return copy_of(*a);
+    return PooledVector<float>(a->data(), a->data() + a->size());
   };
   img.alpha = layer(alpha, "alpha");
   img.depth = layer(depth, "depth");
@@ -106,7 +106,7 @@ void bind_render(py::module_& m) {
       [](const FloatArray& means, std::array<float, 3> forward) {
         check_shape(means, {-1, 3}, "means");
         const std::span<const float> view(means.data(), std::size_t(means.size()));
-        std::vector<std::uint32_t> order;
+        PooledVector<std::uint32_t> order;
         {
           py::gil_scoped_release release;
           order = back_to_front(view, Eigen::Vector3f(forward[0], forward[1], forward[2]));

@@ -16,6 +16,7 @@ add_library(drape_core STATIC
   src/avatar/model.cpp
   src/common/parallel.cpp
   src/common/isa.cpp
+  src/common/buffer_pool.cpp
   src/avatar/nn.cpp
   src/avatar/decoder.cpp
   src/avatar/gaussian_avatar.cpp

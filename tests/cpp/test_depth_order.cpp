@@ -9,6 +9,10 @@
 
 using namespace drape;
 
+namespace {
+std::vector<std::uint32_t> plain(const PooledVector<std::uint32_t>& v) { return {v.begin(), v.end()}; }
+}  // namespace
+
 // The radix sort against std::stable_sort, negative keys, zeros of both signs and ties included.
 TEST(DepthOrder, AscendingOrderIsAStableSort) {
   std::mt19937 rng(3);
@@ -23,17 +27,17 @@ TEST(DepthOrder, AscendingOrderIsAStableSort) {
   std::stable_sort(expected.begin(), expected.end(), [&](std::uint32_t a, std::uint32_t b) {
     return keys[a] < keys[b] || (keys[a] == keys[b] && (std::signbit(keys[a]) > std::signbit(keys[b])));
   });
-  EXPECT_EQ(ascending_order(keys), expected);
+  EXPECT_EQ(plain(ascending_order(keys)), expected);
   const std::vector<std::uint32_t> subset{40, 3, 17, 2};
   std::vector<std::uint32_t> sorted = subset;
   std::stable_sort(sorted.begin(), sorted.end(), [&](std::uint32_t a, std::uint32_t b) { return keys[a] < keys[b]; });
-  EXPECT_EQ(ascending_order(keys, subset), sorted);
+  EXPECT_EQ(plain(ascending_order(keys, subset)), sorted);
 }
 
 TEST(DepthOrder, BackToFrontPutsTheFarthestFirst) {
   const std::vector<float> means{0, 0, 1, 0, 0, 5, 0, 0, -2, 3, 0, 2};
-  EXPECT_EQ(back_to_front(means, Eigen::Vector3f(0, 0, 1)), (std::vector<std::uint32_t>{1, 3, 0, 2}));
-  EXPECT_EQ(back_to_front(means, Eigen::Vector3f(0, 0, -1)), (std::vector<std::uint32_t>{2, 0, 3, 1}));
+  EXPECT_EQ(plain(back_to_front(means, Eigen::Vector3f(0, 0, 1))), (std::vector<std::uint32_t>{1, 3, 0, 2}));
+  EXPECT_EQ(plain(back_to_front(means, Eigen::Vector3f(0, 0, -1))), (std::vector<std::uint32_t>{2, 0, 3, 1}));
   std::vector<float> bad = means;
   bad[4] = std::nanf("");
   EXPECT_THROW(back_to_front(bad, Eigen::Vector3f(0, 0, 1)), Error);

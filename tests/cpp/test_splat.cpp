@@ -357,6 +357,31 @@ TEST(Splat, BadInputsGetNamedErrors) {
   EXPECT_NE(error_of(good, c, o).find("more than the limit"), std::string::npos);
 }
 
+// The image's channels come from reused blocks that are not cleared: every pixel must still be
+// written, empty tiles, edge tiles and pixels that stop early included.
+TEST(Splat, EveryPixelIsWrittenInReusedBuffers) {
+  const PinholeCamera c = camera(1021, 515);  // edge tiles on both sides; channels above the pool's threshold
+  const GaussianCloud g = random_scene(300, 1, 11);
+  RenderOptions o;
+  o.background = {0.25f, 0.5f, 0.75f};
+  const RenderImage first = render_gaussians(g, c, o);
+  for (int round = 0; round < 2; ++round) {
+    {  // blocks of the channels' sizes, filled with NaN and handed back for the next render
+      std::vector<PooledVector<float>> poison;
+      for (std::size_t size : {first.rgb.size(), first.alpha.size(), first.alpha.size(), first.alpha.size()})
+        poison.emplace_back(size, std::nanf(""));
+    }
+    const RenderImage again = render_gaussians(g, c, o);
+    ASSERT_EQ(again.rgb.size(), first.rgb.size());
+    for (std::size_t i = 0; i < again.rgb.size(); ++i) ASSERT_EQ(again.rgb[i], first.rgb[i]) << i;
+    for (std::size_t i = 0; i < again.alpha.size(); ++i) {
+      ASSERT_EQ(again.alpha[i], first.alpha[i]) << i;
+      ASSERT_EQ(again.depth[i], first.depth[i]) << i;
+      ASSERT_EQ(again.median_depth[i], first.median_depth[i]) << i;
+    }
+  }
+}
+
 TEST(Splat, DegenerateScenesGiveDefinedImages) {
   PinholeCamera c = camera(40, 30);
   c.world_to_camera = Eigen::Matrix4d::Identity();

@@ -8,9 +8,9 @@
 
 namespace drape {
 
-std::vector<std::uint32_t> ascending_order(std::span<const float> keys, std::span<const std::uint32_t> subset) {
+PooledVector<std::uint32_t> ascending_order(std::span<const float> keys, std::span<const std::uint32_t> subset) {
   const std::size_t n = subset.empty() ? keys.size() : subset.size();
-  std::vector<std::uint64_t> items(n), swap(n);
+  PooledVector<std::uint64_t> items(n), swap(n);
   for (std::size_t k = 0; k < n; ++k) {
     const std::uint32_t i = subset.empty() ? std::uint32_t(k) : subset[k];
     std::uint32_t bits;
@@ -31,17 +31,17 @@ std::vector<std::uint32_t> ascending_order(std::span<const float> keys, std::spa
     for (std::uint64_t k : items) swap[count[(k >> shift) & 0xFF]++] = k;
     items.swap(swap);
   }
-  std::vector<std::uint32_t> order(n);
+  PooledVector<std::uint32_t> order(n);
   for (std::size_t k = 0; k < n; ++k) order[k] = std::uint32_t(items[k]);
   return order;
 }
 
-std::vector<std::uint32_t> back_to_front(std::span<const float> means, const Eigen::Vector3f& forward) {
+PooledVector<std::uint32_t> back_to_front(std::span<const float> means, const Eigen::Vector3f& forward) {
   if (means.size() % 3) throw Error("means must be an n x 3 array");
   if (!forward.allFinite() || std::abs(forward.norm() - 1) > 1e-3f) throw Error("the view direction must be a unit vector");
   const std::size_t n = means.size() / 3;
   if (n > (std::size_t(1) << 32) - 1) throw Error("more than 2^32 Gaussians");
-  std::vector<float> keys(n);
+  PooledVector<float> keys(n);
   for (std::size_t i = 0; i < n; ++i) {
     const float d = -(forward.x() * means[3 * i] + forward.y() * means[3 * i + 1] + forward.z() * means[3 * i + 2]);
     if (!std::isfinite(d)) throw Error("Gaussian " + std::to_string(i) + " has a mean that is not finite");

@@ -41,9 +41,9 @@ void check_gaussian(const GaussianView& g, std::size_t i) {
 }
 
 // The packed copy of the visible Gaussians, its span terms in double (set_span_terms).
-std::unique_ptr<Packed[]> pack(const Projected& p, int threads) {
+PooledVector<Packed> pack(const Projected& p, int threads) {
   const std::size_t n = p.extent_x.size();
-  auto packed = std::make_unique_for_overwrite<Packed[]>(n);  // every visible one's written below
+  PooledVector<Packed> packed(n);  // every visible one's written below
   constexpr std::size_t kChunk = 16384;
   parallel_for((n + kChunk - 1) / kChunk, threads, [&](std::size_t chunk, int) {
     for (std::size_t i = chunk * kChunk; i < std::min(n, (chunk + 1) * kChunk); ++i) {

@@ -8,7 +8,7 @@
 namespace drape::splat {
 
 void project_backward(const GaussianView& g, const PinholeCamera& camera, bool antialiased, const Projected& p,
-                      const std::vector<float>& grads, int threads, Isa isa, GaussianGradients& out) {
+                      const PooledVector<float>& grads, int threads, Isa isa, GaussianGradients& out) {
   const std::size_t n = g.size();
   const CameraConstants cam = camera_constants(camera);
   out.means.resize(3 * n);

@@ -2,7 +2,6 @@
 // instruction set in use (blend_kernel.cpp, built once per set), over the projection's packed
 // copy. Its backward pass is rasterize_backward.cpp.
 #include <algorithm>
-#include <memory>
 
 #include "blend_kernel.hpp"
 #include "drape/common/isa.hpp"
@@ -31,7 +30,7 @@ namespace drape::splat {
 void rasterize(const Projected& p, const TileBins& bins, const PinholeCamera& cam, const RenderOptions& options,
                int threads, Isa isa, RenderImage& out, Trace* trace) {
   const std::size_t tiles = std::size_t(bins.tiles_x) * bins.tiles_y;
-  const BlendArgs args{cam.width, cam.height, bins.tiles_x, bins.offsets.data(), bins.ids.data(), p.packed.get(),
+  const BlendArgs args{cam.width, cam.height, bins.tiles_x, bins.offsets.data(), bins.ids.data(), p.packed.data(),
                        options.occluder_depth.empty() ? nullptr : options.occluder_depth.data(),
                        {options.background[0], options.background[1], options.background[2]},
                        out.rgb.data(), out.alpha.data(), out.depth.data(), out.median_depth.data(),

@@ -8,15 +8,15 @@
 
 namespace drape::splat {
 
-std::vector<float> rasterize_backward(const Projected& p, const TileBins& bins, const PinholeCamera& cam,
+PooledVector<float> rasterize_backward(const Projected& p, const TileBins& bins, const PinholeCamera& cam,
                                       const RenderOptions& options, int threads, Isa isa, const RenderImage& forward,
                                       const Trace& trace, const float* d_rgb, const float* d_alpha,
                                       const float* d_depth, std::size_t& memory_bytes) {
   const std::size_t n = p.extent_x.size(), tiles = std::size_t(bins.tiles_x) * bins.tiles_y;
   const int workers = std::max(1, std::min<int>(threads, int(tiles)));
-  std::vector<std::vector<float>> per_thread(std::size_t(workers), std::vector<float>(n * kProjectedGrads, 0.0f));
+  std::vector<PooledVector<float>> per_thread(std::size_t(workers), PooledVector<float>(n * kProjectedGrads, 0.0f));
   memory_bytes = std::size_t(workers) * kProjectedGrads * n * sizeof(float);
-  const BlendBackwardArgs args{cam.width, cam.height, bins.tiles_x, bins.offsets.data(), bins.ids.data(), p.packed.get(),
+  const BlendBackwardArgs args{cam.width, cam.height, bins.tiles_x, bins.offsets.data(), bins.ids.data(), p.packed.data(),
                                options.occluder_depth.empty() ? nullptr : options.occluder_depth.data(),
                                {options.background[0], options.background[1], options.background[2]},
                                trace.transmittance.data(), trace.end.data(), forward.depth.data(),

@@ -95,10 +95,8 @@ Prepared prepare(const GaussianView& gaussians, const PinholeCamera& camera, con
   out.stage_ms.bin = milliseconds(projected, Clock::now()) - p.bins.sort_ms;
   out.width = camera.width;
   out.height = camera.height;
-  out.rgb.assign(3 * pixels, 0.0f);
-  out.alpha.assign(pixels, 0.0f);
-  out.depth.assign(pixels, 0.0f);
-  out.median_depth.assign(pixels, 0.0f);
+  for (auto* channel : {&out.alpha, &out.depth, &out.median_depth}) channel->resize(pixels);  // blending writes each
+  out.rgb.resize(3 * pixels);
   out.visible = p.projected.visible;
   out.intersections = p.bins.ids.size();
   out.memory_bytes = fixed + (p.bins.ids.size() + p.bins.offsets.size()) * sizeof(std::uint32_t);
@@ -156,7 +154,7 @@ RenderImage render_gaussians(const GaussianView& gaussians, const PinholeCamera&
   Prepared p = prepare(gaussians, camera, options, 0);
   const std::size_t pixels = std::size_t(camera.width) * camera.height;
   splat::Trace trace;
-  if (keep) trace = {std::vector<float>(pixels), std::vector<std::uint32_t>(pixels)};
+  if (keep) trace = {PooledVector<float>(pixels), PooledVector<std::uint32_t>(pixels)};
   const auto start = Clock::now();
   splat::rasterize(p.projected, p.bins, camera, options, p.threads, p.isa, p.image, keep ? &trace : nullptr);
   p.image.stage_ms.blend = milliseconds(start, Clock::now());
@@ -195,7 +193,7 @@ GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const
   splat::Trace computed_trace;
   if (!kept) {
     computed = prepare(gaussians, camera, options, extra);
-    computed_trace = {std::vector<float>(pixels), std::vector<std::uint32_t>(pixels)};
+    computed_trace = {PooledVector<float>(pixels), PooledVector<std::uint32_t>(pixels)};
     splat::rasterize(computed.projected, computed.bins, camera, options, computed.threads, computed.isa, computed.image,
                      &computed_trace);
   } else {  // the arrays the gradients are pulled back through, and the backward's own memory
@@ -211,7 +209,7 @@ GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const
   const RenderImage& image = p.image;
   GaussianGradients out;
   std::size_t buffers = 0;
-  const std::vector<float> projected_grads = splat::rasterize_backward(
+  const PooledVector<float> projected_grads = splat::rasterize_backward(
       p.projected, p.bins, camera, options, threads, p.isa, image, trace, d_rgb.empty() ? nullptr : d_rgb.data(),
       d_alpha.empty() ? nullptr : d_alpha.data(), d_depth.empty() ? nullptr : d_depth.data(), buffers);
   splat::project_backward(gaussians, camera, options.antialiased, p.projected, projected_grads, threads, p.isa, out);

@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <memory>
 #include <numeric>
 #include <string>
 
@@ -25,8 +24,8 @@ TileRect tile_rect(float x, float y, int extent_x, int extent_y, int tiles_x, in
 namespace {
 
 // Visible Gaussians front to back (ties by index).
-std::vector<std::uint32_t> depth_order(const Projected& p) {
-  std::vector<std::uint32_t> visible;
+PooledVector<std::uint32_t> depth_order(const Projected& p) {
+  PooledVector<std::uint32_t> visible;
   visible.reserve(p.visible);
   for (std::size_t i = 0; i < p.extent_x.size(); ++i)
     if (p.visible_at(i)) visible.push_back(std::uint32_t(i));
@@ -41,12 +40,12 @@ TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory
   bins.tiles_y = (height + kTile - 1) / kTile;
   const std::size_t tiles = std::size_t(bins.tiles_x) * bins.tiles_y;
   const auto sort_start = std::chrono::steady_clock::now();
-  const std::vector<std::uint32_t> order = depth_order(p);
+  const PooledVector<std::uint32_t> order = depth_order(p);
   bins.sort_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - sort_start).count();
   const std::size_t m = order.size(), n = p.extent_x.size();
   // Each Gaussian's tiles, in index order (the projection's arrays read in sequence): the
   // passes below, in depth order, then read one rectangle where they would read four arrays.
-  const auto rects = std::make_unique_for_overwrite<TileRect[]>(n);  // each visible one's written below
+  PooledVector<TileRect> rects(n);  // each visible one's written below
   constexpr std::size_t kChunk = 16384;
   parallel_for((n + kChunk - 1) / kChunk, threads, [&](std::size_t chunk, int) {
     for (std::size_t i = chunk * kChunk; i < std::min(n, (chunk + 1) * kChunk); ++i)
@@ -85,7 +84,7 @@ TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory
     }
     bins.offsets[t + 1] = at;
   }
-  bins.ids.resize(total);
+  bins.ids.resize(total);  // every slot dealt below
   parallel_for(parts, threads, [&](std::size_t part, int) {
     std::uint32_t* cursor = cursors[part].data();
     for (std::size_t k = run(part).first; k < run(part).second; ++k) {

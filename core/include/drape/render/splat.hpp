@@ -17,6 +17,8 @@
 #include <memory>
 #include <vector>
 
+#include "drape/common/buffer_pool.hpp"
+
 namespace drape {
 
 // The Gaussians as read-only views of the caller's arrays (the bindings pass numpy's memory
@@ -68,10 +70,11 @@ struct RenderOptions {
 
 struct RenderImage {
   int width = 0, height = 0;
-  std::vector<float> rgb;           // height x width x 3
-  std::vector<float> alpha;         // height x width: 1 - final transmittance
-  std::vector<float> depth;         // expected depth: sum(w z) / sum(w) where alpha > 0, else 0
-  std::vector<float> median_depth;  // z of the fragment where transmittance falls past 0.5, else +inf
+  // Pooled (drape/common/buffer_pool.hpp): a render the size of an earlier one reuses its pages.
+  PooledVector<float> rgb;           // height x width x 3
+  PooledVector<float> alpha;         // height x width: 1 - final transmittance
+  PooledVector<float> depth;         // expected depth: sum(w z) / sum(w) where alpha > 0, else 0
+  PooledVector<float> median_depth;  // z of the fragment where transmittance falls past 0.5, else +inf
   std::size_t visible = 0;          // Gaussians that reached the image
   std::size_t intersections = 0;    // (Gaussian, tile) pairs rasterized
   std::size_t memory_bytes = 0;     // working memory the render used
