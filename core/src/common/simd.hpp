@@ -92,24 +92,22 @@ inline F sqrt(F a) {
 #endif
 }
 inline F abs(F a) { return F(U(a) & 0x7FFFFFFFu); }
-// Round to the nearest integer, for |x| < 2^22 (adding and taking away 1.5 * 2^23).
-inline F round(F x) { return (x + 12582912.0f) - 12582912.0f; }
-
 // e^x within 2 ulp for x in [-87, 88] (clamped to it; NaN stays NaN): x = n ln 2 + r,
 // |r| <= ln 2 / 2 (Cody-Waite), Cephes' degree-7 polynomial for e^r, 2^n put in the exponent.
+// The polynomial is evaluated in Estrin's scheme, three multiply-adds deep instead of Horner's
+// seven: the blending kernel waits on each alpha before it can branch.
 inline F exp(F given) {
   const F x = min(max(given, splat(-87.0f)), splat(88.0f));  // NaN compares false: clamped here
-  const F n = round(x * 1.44269504088896341f);
+  // 1.5 * 2^23 + n, n = round(x / ln 2): n's bits are the low ones of its mantissa.
+  const F t = fma(x, splat(1.44269504088896341f), splat(12582912.0f));
+  const F n = t - 12582912.0f;
   const F r = fma(n, splat(2.12194440e-4f), fma(n, splat(-0.693359375f), x));
-  F p = splat(1.9875691500e-4f);
-  p = fma(p, r, splat(1.3981999507e-3f));
-  p = fma(p, r, splat(8.3334519073e-3f));
-  p = fma(p, r, splat(4.1665795894e-2f));
-  p = fma(p, r, splat(1.6666665459e-1f));
-  p = fma(p, r, splat(5.0000001201e-1f));
-  p = fma(p * r, r, r) + 1.0f;
-  const I n_int = __builtin_convertvector(n, I);
-  const F e = p * F((n_int + 127) << 23);
+  const F r2 = r * r, r4 = r2 * r2;
+  const F low = fma(splat(1.6666665459e-1f), r, splat(5.0000001201e-1f));
+  const F mid = fma(splat(8.3334519073e-3f), r, splat(4.1665795894e-2f));
+  const F high = fma(splat(1.9875691500e-4f), r, splat(1.3981999507e-3f));
+  const F p = fma(fma(r4, high, fma(r2, mid, low)), r2, r) + 1.0f;
+  const F e = p * F((I(t) + 127) << 23);  // 2^n: n + 127 into the exponent field (the rest shifts out)
   return given != given ? given : e;
 }
 

@@ -74,10 +74,11 @@ Prepared prepare(const GaussianView& gaussians, const PinholeCamera& camera, con
   check_options(camera, options);
   const std::size_t n = gaussians.size(), pixels = std::size_t(camera.width) * camera.height;
   // Per Gaussian: projected (10 floats, two extents), its packed copy for blending (64 bytes),
-  // a depth key, a depth-order index and a tile box; per pixel the output channels; per tile
+  // a depth key and its sorting copy, a visible index, a depth-order index and its tile box (in
+  // index and in depth order); per pixel the output channels; per tile
   // and thread two counters; and what the caller adds per Gaussian.
   const std::size_t tiles = std::size_t((camera.width + 15) / 16) * std::size_t((camera.height + 15) / 16);
-  const std::size_t fixed = n * (12 * sizeof(float) + 64 + 2 * sizeof(std::uint64_t) + 5 * sizeof(std::uint32_t) +
+  const std::size_t fixed = n * (12 * sizeof(float) + 64 + 2 * sizeof(std::uint64_t) + 10 * sizeof(std::uint32_t) +
                                  extra_per_gaussian) +
                             pixels * 8 * sizeof(float) + tiles * 2 * std::size_t(threads) * sizeof(std::uint32_t);
   if (fixed > options.memory_limit)

@@ -56,10 +56,11 @@ TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory
   const std::size_t parts = std::size_t(std::max(1, threads));
   std::vector<std::vector<std::uint32_t>> counts(parts, std::vector<std::uint32_t>(tiles, 0));
   const auto run = [&](std::size_t part) { return std::pair(part * m / parts, (part + 1) * m / parts); };
+  PooledVector<TileRect> ordered(m);  // the rectangles in depth order, for the second pass to read in sequence
   parallel_for(parts, threads, [&](std::size_t part, int) {
     std::uint32_t* count = counts[part].data();
     for (std::size_t k = run(part).first; k < run(part).second; ++k) {
-      const TileRect& r = rects[order[k]];
+      const TileRect& r = ordered[k] = rects[order[k]];
       for (int ty = r.y0; ty < r.y1; ++ty)
         for (int tx = r.x0; tx < r.x1; ++tx) ++count[std::size_t(ty) * bins.tiles_x + tx];
     }
@@ -88,7 +89,7 @@ TileBins bin_tiles(const Projected& p, int width, int height, std::size_t memory
   parallel_for(parts, threads, [&](std::size_t part, int) {
     std::uint32_t* cursor = cursors[part].data();
     for (std::size_t k = run(part).first; k < run(part).second; ++k) {
-      const TileRect& r = rects[order[k]];
+      const TileRect& r = ordered[k];
       for (int ty = r.y0; ty < r.y1; ++ty)
         for (int tx = r.x0; tx < r.x1; ++tx) bins.ids[cursor[std::size_t(ty) * bins.tiles_x + tx]++] = order[k];
     }
