@@ -56,10 +56,11 @@ RenderOptions options_of(std::array<float, 3> background, bool antialiased, cons
   return o;
 }
 
-py::array_t<float> shaped(const std::vector<float>& v, const py::array& like) {
-  py::array_t<float> out(std::vector<py::ssize_t>(like.shape(), like.shape() + like.ndim()));
-  std::copy(v.begin(), v.end(), out.mutable_data());
-  return out;
+// A gradient as an array shaped as its parameter, owning the pooled block.
+py::array_t<float> shaped(PooledVector<float>&& v, const py::array& like) {
+  auto* owned = new PooledVector<float>(std::move(v));
+  py::capsule free_it(owned, [](void* p) { delete static_cast<PooledVector<float>*>(p); });
+  return py::array_t<float>(std::vector<py::ssize_t>(like.shape(), like.shape() + like.ndim()), owned->data(), free_it);
 }
 
 void write_layers(const std::string& path, const FloatArray& rgb, const std::optional<FloatArray>& alpha,
@@ -167,25 +168,26 @@ void bind_render(py::module_& m) {
         const GaussianView g = cloud_of(means, rotations, scales, opacities, sh);
         const PinholeCamera c = camera_of(K, world_to_camera, width, height, near);
         const RenderOptions o = options_of(background, antialiased, occluder_depth, threads, memory_limit, width, height);
+        // Read in place with the GIL released, as the Gaussians are: the arguments hold them.
         const auto grad = [&](const std::optional<FloatArray>& a, std::vector<long> shape, const char* name) {
-          if (!a) return std::vector<float>();
+          if (!a) return std::span<const float>();
           check_shape(*a, shape, name);
-          return copy_of(*a);
+          return std::span<const float>(a->data(), std::size_t(a->size()));
         };
-        const std::vector<float> d_rgb = grad(grad_rgb, {height, width, 3}, "grad_rgb"),
-                                 d_alpha = grad(grad_alpha, {height, width}, "grad_alpha"),
-                                 d_depth = grad(grad_depth, {height, width}, "grad_depth");
+        const std::span<const float> d_rgb = grad(grad_rgb, {height, width, 3}, "grad_rgb"),
+                                     d_alpha = grad(grad_alpha, {height, width}, "grad_alpha"),
+                                     d_depth = grad(grad_depth, {height, width}, "grad_depth");
         GaussianGradients r;
         {
           py::gil_scoped_release release;
           r = render_gaussians_backward(g, c, o, d_rgb, d_alpha, d_depth, state);
         }
         py::dict out;
-        out["means"] = shaped(r.means, means);
-        out["rotations"] = shaped(r.rotations, rotations);
-        out["scales"] = shaped(r.scales, scales);
-        out["opacities"] = shaped(r.opacities, opacities);
-        out["sh"] = shaped(r.sh, sh);
+        out["means"] = shaped(std::move(r.means), means);
+        out["rotations"] = shaped(std::move(r.rotations), rotations);
+        out["scales"] = shaped(std::move(r.scales), scales);
+        out["opacities"] = shaped(std::move(r.opacities), opacities);
+        out["sh"] = shaped(std::move(r.sh), sh);
         out["memory_bytes"] = r.memory_bytes;
         return out;
       },

@@ -463,7 +463,7 @@ TEST(SplatBackward, MatchesFiniteDifferences) {
     const GaussianGradients grad = render_gaussians_backward(g, c, o, loss.w_rgb, loss.w_alpha, loss.w_depth);
     EXPECT_GT(grad.memory_bytes, 0u);
     int checked = 0, bad = 0;
-    const auto check = [&](std::vector<float>& param, const std::vector<float>& analytic, const char* name, float eps) {
+    const auto check = [&](std::vector<float>& param, std::span<const float> analytic, const char* name, float eps) {
       for (std::size_t k = 0; k < param.size(); ++k) {
         const float keep = param[k];
         param[k] = keep + eps;

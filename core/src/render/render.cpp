@@ -136,7 +136,7 @@ struct RenderStateAccess {
 
 namespace {
 
-void check_image_gradient(const std::vector<float>& g, std::size_t size, const char* name) {
+void check_image_gradient(std::span<const float> g, std::size_t size, const char* name) {
   if (!g.empty() && g.size() != size)
     throw Error(std::string("the gradient of ") + name + " must have " + std::to_string(size) + " values, not " +
                 std::to_string(g.size()));
@@ -173,8 +173,8 @@ RenderImage render_gaussians(const GaussianView& gaussians, const PinholeCamera&
 }
 
 GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const PinholeCamera& camera,
-                                            const RenderOptions& options, const std::vector<float>& d_rgb,
-                                            const std::vector<float>& d_alpha, const std::vector<float>& d_depth,
+                                            const RenderOptions& options, std::span<const float> d_rgb,
+                                            std::span<const float> d_alpha, std::span<const float> d_depth,
                                             const RenderState* forward) {
   const std::size_t pixels = std::size_t(std::max(0, camera.width)) * std::max(0, camera.height);
   check_image_gradient(d_rgb, 3 * pixels, "rgb");

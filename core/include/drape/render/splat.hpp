@@ -122,7 +122,7 @@ RenderImage render_gaussians(const GaussianView& gaussians, const PinholeCamera&
                              RenderState* keep);
 
 struct GaussianGradients {
-  std::vector<float> means, rotations, scales, opacities, sh;  // shaped as GaussianCloud's
+  PooledVector<float> means, rotations, scales, opacities, sh;  // shaped as GaussianCloud's
   std::size_t memory_bytes = 0;  // working memory of the backward pass (per-thread buffers included)
 };
 
@@ -133,13 +133,12 @@ struct GaussianGradients {
 // included). The forward pass is recomputed unless `forward` holds the state of a forward render
 // of these same inputs (a state of another render, by count, size or options, is an Error).
 GaussianGradients render_gaussians_backward(const GaussianView& gaussians, const PinholeCamera& camera,
-                                            const RenderOptions& options, const std::vector<float>& d_rgb,
-                                            const std::vector<float>& d_alpha, const std::vector<float>& d_depth,
+                                            const RenderOptions& options, std::span<const float> d_rgb,
+                                            std::span<const float> d_alpha, std::span<const float> d_depth,
                                             const RenderState* forward = nullptr);
 inline GaussianGradients render_gaussians_backward(const GaussianCloud& gaussians, const PinholeCamera& camera,
-                                                   const RenderOptions& options, const std::vector<float>& d_rgb,
-                                                   const std::vector<float>& d_alpha,
-                                                   const std::vector<float>& d_depth) {
+                                                   const RenderOptions& options, std::span<const float> d_rgb,
+                                                   std::span<const float> d_alpha, std::span<const float> d_depth) {
   return render_gaussians_backward(gaussians.view(), camera, options, d_rgb, d_alpha, d_depth);
 }
 
