@@ -1,5 +1,9 @@
 """The core's splat renderer against the plain-PyTorch implementation of the same method, its
 gradients against autograd's, the autograd.Function the trainer uses, and bad input."""
+import json
+import subprocess
+import sys
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -205,3 +209,19 @@ def test_the_autograd_function_gives_the_same_gradients_as_a_fresh_backward_pass
     for leaf, name in zip(leaves, ("means", "rotations", "scales", "opacities", "sh")):
         np.testing.assert_array_equal(leaf.grad.numpy(), fresh[name], err_msg=name)
 
+
+
+def test_repeated_renders_reuse_their_pages():
+    """benchmarks/render_calls.py at bench render's scene: after the first call of a size, the
+    forward and backward passes take their large buffers from the pool, not from fresh pages
+    (without it each call took 4-12k page faults, the first 10-25k)."""
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "render_calls.py"
+    r = subprocess.run([sys.executable, str(script), "--calls", "3", "--width", "512", "--height", "512"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    calls = json.loads(r.stdout)["calls"]
+    first = calls[0]["forward_faults"] + calls[0]["backward_faults"]
+    assert first > 2000, calls  # fresh pages at the first call: the count measures something
+    for later in calls[1:]:
+        assert later["forward_faults"] + later["backward_faults"] < first / 20, calls
+    assert all(c["forward_ms"] > 0 and c["backward_ms"] > 0 for c in calls)
