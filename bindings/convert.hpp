@@ -1,8 +1,11 @@
 #pragma once
 // numpy <-> core conversions shared by the binding files. Inputs are copied (with the GIL held)
-// so compute can release it; outputs are fresh C-contiguous arrays.
+// so compute can release it, or read in place where the call's arguments keep the arrays alive
+// and nothing else writes them (the renderer's Gaussians and image gradients); outputs are fresh
+// C-contiguous arrays.
 #include <Eigen/Core>
 #include <memory>
+#include <type_traits>
 #include <vector>
 
 #include "bindings.hpp"
@@ -93,13 +96,21 @@ inline pybind11::array_t<float> from_matrix(const MatrixRM& m, const std::vector
   return out;
 }
 
-// The array takes over the matrix's memory instead of a copy (a rollout returns tens of MB).
-inline pybind11::array_t<float> from_matrix(MatrixRM&& m, const std::vector<pybind11::ssize_t>& shape) {
-  auto owned = std::make_unique<MatrixRM>(std::move(m));
+// An array over a container's floats, which it takes over instead of a copy (a rollout or a
+// full-resolution render is tens of MB; a pooled vector's block goes back to the pool when numpy
+// frees the array).
+template <class Container>
+  requires(!std::is_lvalue_reference_v<Container>)
+pybind11::array_t<float> owning_array(Container&& c, const std::vector<pybind11::ssize_t>& shape) {
+  auto owned = std::make_unique<Container>(std::move(c));
   const float* data = owned->data();
-  const pybind11::capsule owner(owned.get(), [](void* p) { delete static_cast<MatrixRM*>(p); });
+  const pybind11::capsule owner(owned.get(), [](void* p) { delete static_cast<Container*>(p); });
   owned.release();  // the capsule deletes it now
   return pybind11::array_t<float>(shape, data, owner);
+}
+
+inline pybind11::array_t<float> from_matrix(MatrixRM&& m, const std::vector<pybind11::ssize_t>& shape) {
+  return owning_array(std::move(m), shape);
 }
 
 // A pinhole camera (drape/render/splat.hpp) from K (3 x 3, no skew) and a 4 x 4 world_to_camera.
@@ -121,16 +132,12 @@ inline PinholeCamera camera_of(const DoubleArray& K, const DoubleArray& world_to
   return c;
 }
 
-// A vector handed to numpy without a copy (a full-resolution render is tens of MB).
-// The array owns the vector's block (a pooled one goes back to the pool when numpy frees it).
+// An image's channel: height x width, or height x width x channels.
 template <class Allocator>
 pybind11::array_t<float> image_array(std::vector<float, Allocator>&& v, int height, int width, int channels) {
-  using Vector = std::vector<float, Allocator>;
   std::vector<pybind11::ssize_t> shape{height, width};
   if (channels > 1) shape.push_back(channels);
-  auto* owned = new Vector(std::move(v));
-  pybind11::capsule free_it(owned, [](void* p) { delete static_cast<Vector*>(p); });
-  return pybind11::array_t<float>(shape, owned->data(), free_it);
+  return owning_array(std::move(v), shape);
 }
 
 }  // namespace drape

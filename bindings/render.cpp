@@ -56,11 +56,9 @@ RenderOptions options_of(std::array<float, 3> background, bool antialiased, cons
   return o;
 }
 
-// A gradient as an array shaped as its parameter, owning the pooled block.
+// A gradient as an array shaped as its parameter.
 py::array_t<float> shaped(PooledVector<float>&& v, const py::array& like) {
-  auto* owned = new PooledVector<float>(std::move(v));
-  py::capsule free_it(owned, [](void* p) { delete static_cast<PooledVector<float>*>(p); });
-  return py::array_t<float>(std::vector<py::ssize_t>(like.shape(), like.shape() + like.ndim()), owned->data(), free_it);
+  return owning_array(std::move(v), std::vector<py::ssize_t>(like.shape(), like.shape() + like.ndim()));
 }
 
 void write_layers(const std::string& path, const FloatArray& rgb, const std::optional<FloatArray>& alpha,

@@ -13,9 +13,10 @@ TEST(BufferPool, AFreedBlockServesTheNextOfItsSize) {
   void* first = buffer_pool::take(bytes);
   EXPECT_EQ(reinterpret_cast<std::uintptr_t>(first) % 64, 0u);
   const std::size_t before = buffer_pool::cached_bytes();
+  ASSERT_LE(before + bytes, buffer_pool::kKeptBytes);  // room without evicting anything
   buffer_pool::give(first, bytes);
   EXPECT_EQ(buffer_pool::cached_bytes(), before + bytes);
-  void* again = buffer_pool::take(bytes - 1000);  // the same class (3 MiB in steps of 512 KiB)
+  void* again = buffer_pool::take(bytes - 1000);  // the same class (2 to 4 MiB in steps of 256 KiB)
   EXPECT_EQ(again, first);
   EXPECT_EQ(buffer_pool::cached_bytes(), before);
   buffer_pool::give(again, bytes - 1000);
@@ -23,6 +24,10 @@ TEST(BufferPool, AFreedBlockServesTheNextOfItsSize) {
   void* small = buffer_pool::take(1000);
   buffer_pool::give(small, 1000);
   EXPECT_EQ(buffer_pool::cached_bytes(), before + bytes);
+
+  void* next = buffer_pool::take(bytes + 1000);  // the class above: a block of its own
+  EXPECT_NE(next, first);
+  buffer_pool::give(next, bytes + 1000);
 }
 
 // Freed blocks beyond the cap go back to the system, the least recently freed first.

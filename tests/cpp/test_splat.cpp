@@ -366,12 +366,17 @@ TEST(Splat, EveryPixelIsWrittenInReusedBuffers) {
   o.background = {0.25f, 0.5f, 0.75f};
   const RenderImage first = render_gaussians(g, c, o);
   for (int round = 0; round < 2; ++round) {
+    std::vector<const float*> poisoned;
     {  // blocks of the channels' sizes, filled with NaN and handed back for the next render
       std::vector<PooledVector<float>> poison;
-      for (std::size_t size : {first.rgb.size(), first.alpha.size(), first.alpha.size(), first.alpha.size()})
+      for (std::size_t size : {first.rgb.size(), first.alpha.size(), first.alpha.size(), first.alpha.size()}) {
         poison.emplace_back(size, std::nanf(""));
+        poisoned.push_back(poison.back().data());
+      }
     }
     const RenderImage again = render_gaussians(g, c, o);
+    for (const float* channel : {again.rgb.data(), again.alpha.data(), again.depth.data(), again.median_depth.data()})
+      ASSERT_NE(std::find(poisoned.begin(), poisoned.end(), channel), poisoned.end()) << "not a reused block";
     ASSERT_EQ(again.rgb.size(), first.rgb.size());
     for (std::size_t i = 0; i < again.rgb.size(); ++i) ASSERT_EQ(again.rgb[i], first.rgb[i]) << i;
     for (std::size_t i = 0; i < again.alpha.size(); ++i) {

@@ -1,5 +1,7 @@
 #include "drape/common/buffer_pool.hpp"
 
+#include <pthread.h>
+
 #include <array>
 #include <bit>
 #include <mutex>
@@ -11,7 +13,7 @@ constexpr std::align_val_t kAlign{64};
 
 std::size_t size_class(std::size_t bytes) {
   if (bytes < kSmallest) return bytes;
-  const std::size_t step = std::bit_ceil(bytes) >> 3;
+  const std::size_t step = std::bit_floor(bytes) >> 3;  // 8 classes from each power of two to the next
   return (bytes + step - 1) / step * step;
 }
 
@@ -32,9 +34,15 @@ struct Cache {
   }
 };
 
-// Never destroyed: buffers of static objects may be given back during exit.
+// Never destroyed: buffers of static objects may be given back during exit. A fork holds the
+// lock across itself, so that a child forked while another thread renders does not inherit it
+// taken.
 Cache& cache() {
-  static Cache* c = new Cache;
+  static Cache* c = [] {
+    auto* made = new Cache;
+    pthread_atfork([] { cache().lock.lock(); }, [] { cache().lock.unlock(); }, [] { cache().lock.unlock(); });
+    return made;
+  }();
   return *c;
 }
 
@@ -60,22 +68,13 @@ void give(void* data, std::size_t bytes) noexcept {
   const std::size_t size = size_class(bytes);
   if (size < kSmallest || size > kKeptBytes) return ::operator delete(data, size, kAlign);
   Cache& c = cache();
-  std::array<Block, 8> evicted;  // freed outside the lock
-  std::size_t freed = 0;
-  {
-    const std::lock_guard<std::mutex> guard(c.lock);
-    while (freed < evicted.size() && c.count > 0 && (c.bytes + size > kKeptBytes || c.count == c.blocks.size())) {
-      evicted[freed++] = c.blocks[0];
-      c.remove(0);
-    }
-    if (c.bytes + size <= kKeptBytes && c.count < c.blocks.size()) {
-      c.blocks[c.count++] = {size, data};
-      c.bytes += size;
-      data = nullptr;
-    }
+  const std::lock_guard<std::mutex> guard(c.lock);
+  while (c.bytes + size > kKeptBytes || c.count == c.blocks.size()) {  // room, the least recently freed first
+    ::operator delete(c.blocks[0].data, c.blocks[0].size, kAlign);
+    c.remove(0);
   }
-  for (std::size_t k = 0; k < freed; ++k) ::operator delete(evicted[k].data, evicted[k].size, kAlign);
-  if (data) ::operator delete(data, size, kAlign);
+  c.blocks[c.count++] = {size, data};
+  c.bytes += size;
 }
 
 std::size_t cached_bytes() {

@@ -6,6 +6,7 @@
 // (resize does not zero them): whoever fills a PooledVector writes every element it reads.
 #include <cstddef>
 #include <new>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -36,8 +37,9 @@ struct PooledAllocator {
   T* allocate(std::size_t n) { return static_cast<T*>(buffer_pool::take(n * sizeof(T))); }
   void deallocate(T* p, std::size_t n) noexcept { buffer_pool::give(p, n * sizeof(T)); }
   template <class U>
+    requires std::is_trivially_default_constructible_v<U>
   void construct(U* p) noexcept {
-    ::new (static_cast<void*>(p)) U;  // default-initialized: no zeroing pass over the pages
+    ::new (static_cast<void*>(p)) U;  // left as the block holds it: no zeroing pass over the pages
   }
   template <class U, class... Args>
   void construct(U* p, Args&&... args) {
