@@ -95,7 +95,7 @@ inline F abs(F a) { return F(U(a) & 0x7FFFFFFFu); }
 // e^x within 2 ulp for x in [-87, 88] (clamped to it; NaN stays NaN): x = n ln 2 + r,
 // |r| <= ln 2 / 2 (Cody-Waite), Cephes' degree-7 polynomial for e^r, 2^n put in the exponent.
 // The polynomial is evaluated in Estrin's scheme, three multiply-adds deep instead of Horner's
-// seven: the blending kernel waits on each alpha before it can branch.
+// seven: the blending kernels' chain from a fragment's exponent to its alpha is that much shorter.
 inline F exp(F given) {
   const F x = min(max(given, splat(-87.0f)), splat(88.0f));  // NaN compares false: clamped here
   // 1.5 * 2^23 + n, n = round(x / ln 2): n's bits are the low ones of its mantissa.
