@@ -75,6 +75,20 @@ inline unsigned mask_bits(I m) {
   return bits;
 #endif
 }
+// One bit per pair of lanes: the sign of its upper lane (where both lanes hold the same).
+inline unsigned mask_bits_of_pairs(I m) {
+#if defined(__AVX512F__)
+  return _mm512_movepi64_mask(__m512i(m));
+#elif defined(__AVX__)
+  return unsigned(_mm256_movemask_pd(__m256d(m)));
+#elif defined(__SSE2__)
+  return unsigned(_mm_movemask_pd(__m128d(m)));
+#else
+  unsigned bits = 0;
+  for (int k = 0; k < kLanes / 2; ++k) bits |= unsigned(m[2 * k + 1] < 0) << k;
+  return bits;
+#endif
+}
 // yes where mask (a comparison's result) is set, else no.
 inline F select(I mask, F yes, F no) { return F((U(yes) & U(mask)) | (U(no) & ~U(mask))); }
 inline F min(F a, F b) { return a < b ? a : b; }

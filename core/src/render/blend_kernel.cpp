@@ -1,8 +1,10 @@
 // Built once per instruction set, DRAPE_KERNEL_NS naming it (CMakeLists.txt gives each build its
-// flags). A tile row of 16 pixels is one to four of the build's vectors (simd.hpp). For each
-// Gaussian the row spans it reaches (pixel_span) are found for a vector of rows at a time, and it
-// is evaluated only on the vectors in them whose pixels still blend: one bit per (row, vector)
-// in a mask. Nothing here calls a library function.
+// flags). For each Gaussian the row spans it reaches (pixel_span) are found for a vector of rows
+// at a time, and it is evaluated only on the vectors those spans reach whose pixels still blend:
+// one bit per vector of the tile in a mask. The forward pass's vectors are blocks of two rows
+// (one on the portable path), the backward pass's runs of one row (simd.hpp's width: a 16-pixel
+// row is one to four of them). Both evaluate each fragment alike (power_at). Nothing here calls
+// a library function.
 #include "blend_kernel.hpp"
 #include "blend_span.hpp"
 #include "../common/simd.hpp"
@@ -33,6 +35,43 @@ constexpr Mask each_field() {
 }
 constexpr Mask kEachField = each_field();  // times a 16-bit set of rows: those rows of every vector
 
+// The forward pass's vectors are blocks of two rows (4 x 2 pixels with AVX2, 8 x 2 with
+// AVX-512; single rows of 4 on the portable path): a narrow span then wastes fewer lanes than
+// in a run of kLanes pixels of one row (about 30 % fewer lanes evaluated for 4-pixel Gaussians).
+// Bit cb * kRowBlocks + rb is the block in column block cb and row block rb; its pixels lie at
+// kLanes * bit in the tile state, lane (row within the block) * kBlockWidth + column within it.
+constexpr int kBlockHeight = kLanes == 4 ? 1 : 2, kBlockWidth = kLanes / kBlockHeight;
+constexpr int kBlockShift = kBlockWidth == 4 ? 2 : 3;  // log2 kBlockWidth
+constexpr int kColumnBlocks = kTile / kBlockWidth, kRowBlocks = kTile / kBlockHeight;
+static_assert(kColumnBlocks * kRowBlocks <= 64, "a tile's blocks are bits of one mask");
+static_assert(kBlockWidth == 1 << kBlockShift, "block_bits knows these widths");
+constexpr Mask each_block_field() {
+  Mask m = 0;
+  for (int cb = 0; cb < kColumnBlocks; ++cb) m |= Mask(1) << (kRowBlocks * cb);
+  return m;
+}
+constexpr Mask kEachBlockField = each_block_field();  // times a set of row blocks: those of every column block
+
+// Lane k ^ 1, for folding a block's two rows together.
+alignas(64) constexpr std::int32_t kSwapOne[16] = {1, 0, 3, 2, 5, 4, 7, 6, 9, 8, 11, 10, 13, 12, 15, 14};
+
+// For a vector of rows (whole row blocks) whose spans are [first, last] (first > last: none),
+// per column block cb one bit per row block: each row's column blocks as bits, OR-ed over the
+// rows of its block, bit cb of them moved to the sign and collected.
+inline void block_bits(I first, I last, unsigned (&out)[kColumnBlocks]) {
+  I bits = (((I{} + 2) << (last >> kBlockShift)) - ((I{} + 1) << (first >> kBlockShift))) & (first <= last);
+  if constexpr (kBlockHeight == 2) bits |= __builtin_shuffle(bits, simd::load_i32(kSwapOne));
+  for (int cb = 0; cb < kColumnBlocks; ++cb) {
+    const I sign = bits << (31 - cb);
+    out[cb] = kBlockHeight == 1 ? simd::mask_bits(sign) : simd::mask_bits_of_pairs(sign);
+  }
+}
+
+// The exponent of a fragment, as both blending passes evaluate it (so that the same ones count).
+inline F power_at(const Packed& q, F dx, F dy) {
+  return -0.5f * (q.conic_a * dx * dx + q.conic_c * dy * dy) - q.conic_b * dx * dy;
+}
+
 inline int clamp_int(int v, int lo, int hi) { return v < lo ? lo : v > hi ? hi : v; }
 
 // pixel_span on a vector of rows.
@@ -49,9 +88,10 @@ struct VectorSpanMath {
   static I floor_small(F v) { return __builtin_convertvector(v + 32.0f, I) - 32; }
 };
 
-// Per pixel of the tile, row after row.
+// Per pixel of the tile, block after block (kEachBlockField); px and py per lane of each column
+// and row block; row_y per row, padded for a vector of rows from any row.
 struct alignas(64) TileState {
-  float px[kTile], row_y[kTile + kLanes], occluder[kPixels];  // row_y padded for a vector from any row
+  float px[kColumnBlocks * kLanes], py[kRowBlocks * kLanes], row_y[kTile + kLanes], occluder[kPixels];
   float T[kPixels], r[kPixels], g[kPixels], b[kPixels], d[kPixels], median[kPixels];
   std::int32_t active[kPixels];  // all ones while the pixel blends; 0 once it is done, or outside the image
   std::uint32_t end[kPixels];
@@ -72,6 +112,24 @@ inline Mask reached(const Packed& q, const float* row_y, int x0, int y0) {
       reach |= Mask(simd::mask_bits(some & (first < (v + 1) * kLanes) & (last >= v * kLanes))) << (v * kTile + base);
   }
   return reach & ((Mask(1) << row1) - (Mask(1) << row0)) * kEachField;
+}
+
+// The same for the forward pass's blocks: those with a row whose span reaches their columns.
+inline Mask reached_blocks(const Packed& q, const float* row_y, int x0, int y0) {
+  const int row0 = clamp_int(int(__builtin_floorf(q.y - float(q.extent_y) - 0.5f)) - y0, 0, kTile);
+  const int row1 = clamp_int(int(__builtin_floorf(q.y + float(q.extent_y) - 0.5f)) + 1 - y0, 0, kTile);
+  const int block0 = row0 / kBlockHeight, block1 = (row1 + kBlockHeight - 1) / kBlockHeight;
+  Mask reach = 0;
+  for (int base = block0 * kBlockHeight; base < row1; base += kLanes) {  // whole blocks of rows
+    I first, last;
+    pixel_span<VectorSpanMath>(q, simd::load(row_y + base) - q.y, x0, first, last);
+    // Rows outside the box may be among them: they only widen the reach (and those past the
+    // tile, carried into the next column block's bits, fall below block0 there).
+    unsigned bits[kColumnBlocks];
+    block_bits(first, last, bits);
+    for (int cb = 0; cb < kColumnBlocks; ++cb) reach |= Mask(bits[cb]) << (cb * kRowBlocks + base / kBlockHeight);
+  }
+  return reach & ((Mask(1) << block1) - (Mask(1) << block0)) * kEachBlockField;
 }
 
 template <bool Traced>
@@ -98,14 +156,19 @@ void blend_tile(std::size_t tile, const BlendArgs& a) {
   const std::uint32_t first = a.offsets[tile], last = a.offsets[tile + 1];
   if (first == last) return write_background<Traced>(x0, y0, width, height, first, a);
   TileState s;
-  Mask live = 0;  // the vectors with a pixel still blending
-  for (int k = 0; k < kTile; ++k) s.px[k] = float(x0 + k) + 0.5f;
+  Mask live = 0;  // the blocks with a pixel still blending
+  for (int k = 0; k < kColumnBlocks * kLanes; ++k)
+    s.px[k] = float(x0 + k / kLanes * kBlockWidth + k % kBlockWidth) + 0.5f;
+  for (int k = 0; k < kRowBlocks * kLanes; ++k)
+    s.py[k] = float(y0 + k / kLanes * kBlockHeight + k % kLanes / kBlockWidth) + 0.5f;
   for (int k = 0; k < kTile + kLanes; ++k) s.row_y[k] = float(y0 + k) + 0.5f;
   for (int k = 0; k < kPixels; ++k) {
-    const int row = k / kTile, column = k % kTile;
+    const int block = k / kLanes, lane = k % kLanes;
+    const int row = block % kRowBlocks * kBlockHeight + lane / kBlockWidth;
+    const int column = block / kRowBlocks * kBlockWidth + lane % kBlockWidth;
     const bool inside = column < width && row < height;
     s.active[k] = inside ? -1 : 0;
-    if (inside) live |= Mask(1) << (column / kLanes * kTile + row);
+    if (inside) live |= Mask(1) << block;
     if constexpr (Occluded)
       s.occluder[k] = inside ? a.occluder[std::size_t(y0 + row) * W + x0 + column] : __builtin_inff();
     s.T[k] = 1.0f;
@@ -117,12 +180,11 @@ void blend_tile(std::size_t tile, const BlendArgs& a) {
     // The lists are in depth order, so their Gaussians lie scattered in memory: fetch ahead.
     if (j + 8 < last) __builtin_prefetch(&a.packed[a.ids[j + 8]]);
     const Packed& q = a.packed[a.ids[j]];
-    for (Mask work = reached(q, s.row_y, x0, y0) & live; work != 0; work &= work - 1) {
-      const int bit = __builtin_ctzll(work), row = bit % kTile, column = bit / kTile * kLanes;
-      const int at = row * kTile + column;
-      const float dy = s.row_y[row] - q.y, c_dy2 = q.conic_c * dy * dy;
-      const F dx = simd::load(s.px + column) - q.x;
-      const F power = -0.5f * (q.conic_a * dx * dx + c_dy2) - q.conic_b * dx * dy;
+    for (Mask work = reached_blocks(q, s.row_y, x0, y0) & live; work != 0; work &= work - 1) {
+      const int bit = __builtin_ctzll(work), at = bit * kLanes;
+      const F dx = simd::load(s.px + bit / kRowBlocks * kLanes) - q.x;
+      const F dy = simd::load(s.py + bit % kRowBlocks * kLanes) - q.y;
+      const F power = power_at(q, dx, dy);
       const F alpha = simd::min(q.opacity * simd::exp(simd::min(power, F{})), simd::splat(kMaxAlpha));
       const I active = simd::load_i32(s.active + at);
       I valid = active & (power <= 0.0f) & (alpha >= kMinAlpha);
@@ -150,7 +212,8 @@ void blend_tile(std::size_t tile, const BlendArgs& a) {
   }
   for (int row = 0; row < height; ++row)
     for (int column = 0; column < width; ++column) {
-      const int k = row * kTile + column;
+      const int block = column / kBlockWidth * kRowBlocks + row / kBlockHeight;
+      const int k = block * kLanes + row % kBlockHeight * kBlockWidth + column % kBlockWidth;
       const std::size_t at = std::size_t(y0 + row) * W + x0 + column;
       const float T = s.T[k];
       a.rgb[3 * at] = s.r[k] + T * a.background[0];
@@ -238,9 +301,8 @@ void blend_backward_tile(std::size_t tile, const BlendBackwardArgs& a, float* gr
       const int bit = __builtin_ctzll(work), row = bit % kTile, column = bit / kTile * kLanes;
       const int at = row * kTile + column;
       // As the forward pass evaluates it, so that the same fragments count.
-      const float dy = s.row_y[row] - q.y, c_dy2 = q.conic_c * dy * dy;
-      const F dx = simd::load(s.px + column) - q.x;
-      const F power = -0.5f * (q.conic_a * dx * dx + c_dy2) - q.conic_b * dx * dy;
+      const F dx = simd::load(s.px + column) - q.x, dy = simd::splat(s.row_y[row]) - q.y;
+      const F power = power_at(q, dx, dy);
       const F G = simd::exp(simd::min(power, F{})), raw = q.opacity * G;
       const F alpha = simd::min(raw, simd::splat(kMaxAlpha));
       I valid = (simd::load_u32(s.end + at) > j) & (power <= 0.0f) & (alpha >= kMinAlpha);
