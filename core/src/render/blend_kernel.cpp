@@ -97,12 +97,19 @@ struct alignas(64) TileState {
   std::uint32_t end[kPixels];
 };
 
+// The tile's rows [first, end) within the Gaussian's box (pixel row y is sampled at y + 0.5).
+struct RowRange {
+  int first, end;
+};
+inline RowRange box_rows(const Packed& q, int y0) {
+  return {clamp_int(int(__builtin_floorf(q.y - float(q.extent_y) - 0.5f)) - y0, 0, kTile),
+          clamp_int(int(__builtin_floorf(q.y + float(q.extent_y) - 0.5f)) + 1 - y0, 0, kTile)};
+}
+
 // The vectors of the tile whose rows the Gaussian's spans reach; row_y holds each row's pixel
 // centre y (and a vector's worth past the last row).
 inline Mask reached(const Packed& q, const float* row_y, int x0, int y0) {
-  // Only rows within its box: pixel row y is sampled at y + 0.5.
-  const int row0 = clamp_int(int(__builtin_floorf(q.y - float(q.extent_y) - 0.5f)) - y0, 0, kTile);
-  const int row1 = clamp_int(int(__builtin_floorf(q.y + float(q.extent_y) - 0.5f)) + 1 - y0, 0, kTile);
+  const auto [row0, row1] = box_rows(q, y0);
   Mask reach = 0;
   for (int base = row0; base < row1; base += kLanes) {
     I first, last;
@@ -116,8 +123,7 @@ inline Mask reached(const Packed& q, const float* row_y, int x0, int y0) {
 
 // The same for the forward pass's blocks: those with a row whose span reaches their columns.
 inline Mask reached_blocks(const Packed& q, const float* row_y, int x0, int y0) {
-  const int row0 = clamp_int(int(__builtin_floorf(q.y - float(q.extent_y) - 0.5f)) - y0, 0, kTile);
-  const int row1 = clamp_int(int(__builtin_floorf(q.y + float(q.extent_y) - 0.5f)) + 1 - y0, 0, kTile);
+  const auto [row0, row1] = box_rows(q, y0);
   const int block0 = row0 / kBlockHeight, block1 = (row1 + kBlockHeight - 1) / kBlockHeight;
   Mask reach = 0;
   for (int base = block0 * kBlockHeight; base < row1; base += kLanes) {  // whole blocks of rows
