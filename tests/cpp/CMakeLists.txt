@@ -17,6 +17,7 @@ add_executable(drape_tests
   test_occluders.cpp
   test_depth_order.cpp
   test_buffer_pool.cpp
+  test_simd.cpp
 )
 target_link_libraries(drape_tests PRIVATE drape_core GTest::gtest_main)
 # Internal headers of the core, for tests of its inner stages.

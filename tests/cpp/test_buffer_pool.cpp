@@ -42,11 +42,19 @@ TEST(BufferPool, TheCacheStaysUnderItsCap) {
   buffer_pool::give(blocks.back(), bytes);
 }
 
-// PooledVector's resize leaves elements as they were; its fill constructors still fill.
+// PooledVector's resize leaves elements as they were (no zeroing pass over a reused block); its
+// fill constructors still fill.
 TEST(BufferPool, PooledVectorsFillOnlyWhenAsked) {
   const std::size_t n = std::size_t(1) << 20;
   PooledVector<float> ones(n, 1.0f);
   EXPECT_EQ(ones[n - 1], 1.0f);
   PooledVector<float> copy(ones.begin(), ones.end());
   EXPECT_EQ(copy, ones);
+  const float* block = ones.data();
+  PooledVector<float>().swap(ones);  // its block back to the pool
+  PooledVector<float> reused;
+  reused.resize(n);
+  ASSERT_EQ(reused.data(), block);
+  EXPECT_EQ(reused[0], 1.0f);
+  EXPECT_EQ(reused[n - 1], 1.0f);
 }
