@@ -18,7 +18,7 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 ADDON_ZIP := $(BUILD)/drape-blender.zip
 
 .PHONY: build test test-cpp test-cpp-paths check-arm64 test-python demo bench deps clean install-addon screenshots \
-        example-avatar avatar-evaluation
+        example-avatar avatar-evaluation example-captures example-trained mocap-captures dynamics-evaluation
 
 deps: $(BUILD)/.apt-stamp $(VENV)/.stamp $(VENV)/bin/drape
 
@@ -85,15 +85,18 @@ check-arm64: deps
 test-python:
 	$(VPY) -m pytest -q tests/python
 
-# The demo runs the trained example, made (minutes: captures, then training) when missing.
+# The demo runs the committed trained example (examples/drape-trained.glb); `make example-trained`
+# remakes it from fresh captures (about 25 minutes on 2 cores: thirteen captures, then training).
 demo: build
-	$(MAKE) --no-print-directory $(TRAINED)
+	@[ -f $(TRAINED) ] || $(MAKE) --no-print-directory example-trained
 	$(VPY) -m drape demo --model $(TRAINED) --out $(BUILD)/demo
 
-$(TRAINED): $(EXAMPLE) python/drape/example_model.py python/drape/latents.py python/drape/training/dynamics.py \
-            python/drape/models/dynamics.py python/drape/procedural.py python/drape/studio/scene.py python/drape/studio/garment.py python/drape/studio/capture.py
-	rm -rf $(BUILD)/example-captures  # captures of an older studio must not be reused
-	$(VPY) -m drape example-model --trained --out $@ --work $(BUILD)/example-captures
+example-captures: build
+	$(VPY) -c "from drape.example_model import example_captures; example_captures('$(BUILD)/example-captures', '$(CURDIR)/$(EXAMPLE)')"
+
+example-trained: build
+	rm -rf $(BUILD)/example-captures  # captures of an older studio or library must not be reused
+	$(VPY) -m drape example-model --trained --out $(TRAINED) --work $(BUILD)/example-captures
 
 # The add-on pictures in docs/images: screenshots taken in Debian's Blender under a virtual X
 # server (the viewport's one also prints its redraw times), and renders of retargeted clips from
@@ -122,8 +125,24 @@ example-avatar: build
 avatar-evaluation: build
 	$(VPY) -m drape example-model --avatar-evaluation --out docs/avatar-evaluation.md --work $(AVATAR_WORK)
 
+# The default character in its skirt performing each CMU clip (the dynamics' test set: the
+# garment's truth for cross-driving), captured as the trained example's captures are.
+MOCAP_CLIPS := $(sort $(wildcard $(SHARED_DATA)/mocap/cmu_*.bvh))
+MOCAP_CAPTURES := $(patsubst $(SHARED_DATA)/mocap/%.bvh,$(BUILD)/mocap-captures/%/meta.json,$(MOCAP_CLIPS))
+$(BUILD)/mocap-captures/%/meta.json: $(SHARED_DATA)/mocap/%.bvh | build
+	rm -rf $(@D)
+	$(VPY) -m drape capture --out $(@D) --motion $< --cameras 1 --resolution 128 --samples 16 --character $(CURDIR)/$(EXAMPLE)
+mocap-captures: $(MOCAP_CAPTURES)
+
+# docs/dynamics-evaluation.md: the trained example on its captures' held-out parts, the CMU
+# clips with and without the garment's truth, stability and gains (under 30 minutes).
+dynamics-evaluation: example-captures mocap-captures
+	$(VPY) -m drape evaluate-dynamics $(TRAINED) $(addprefix $(BUILD)/example-captures/,$(shell $(VPY) -c \
+	  "from drape.example_model import TRAINING_MOTIONS; print(*TRAINING_MOTIONS)")) \
+	  --clips $(MOCAP_CLIPS:$(CURDIR)/%=%) --mocap-captures $(dir $(MOCAP_CAPTURES)) --out docs/dynamics-evaluation.md
+
 bench: build
 	$(VPY) -m drape bench dynamics
 
 clean:
-	rm -rf $(BUILD) python/drape/_core*.so $(EXAMPLE) $(TRAINED)
+	rm -rf $(BUILD) python/drape/_core*.so $(EXAMPLE)

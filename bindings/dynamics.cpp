@@ -16,7 +16,7 @@ namespace drape {
 namespace {
 
 DynamicsEngine from_tensors(const std::map<std::string, FloatArray>& t, double frame_rate, float feature_clip,
-                            const std::string& integrator, float state_clip) {
+                            const std::string& integrator, float state_clip, float latent_radius) {
   const auto get = [&](const std::string& name) -> const FloatArray& {
     const auto it = t.find(name);
     if (it == t.end()) throw Error("dynamics tensors: '" + name + "' is missing");
@@ -27,6 +27,7 @@ DynamicsEngine from_tensors(const std::map<std::string, FloatArray>& t, double f
   m.feature_clip = feature_clip;
   m.integrator = integrator_from_name(integrator);
   m.state_clip = state_clip;
+  m.latent_radius = latent_radius;
   const FloatArray& z_ref = get("z_ref");
   if (z_ref.ndim() != 1) throw Error("z_ref must be 1-D");
   m.latent_dim = int(z_ref.shape(0));
@@ -35,6 +36,8 @@ DynamicsEngine from_tensors(const std::map<std::string, FloatArray>& t, double f
   m.feature_mean = to_vector(get("feature_mean"), m.pose_dim, "feature_mean");
   m.feature_std = to_vector(get("feature_std"), m.pose_dim, "feature_std");
   if (t.count("latent_bank")) m.latent_bank = to_matrix(get("latent_bank"), "latent_bank");
+  if (t.count("pose_force_range"))
+    m.pose_force_range = to_vector(get("pose_force_range"), m.latent_dim, "pose_force_range");
   for (int n = 0; n < 4; ++n) {
     m.nets[n].positive = n != kPoseForce;
     for (int l = 0; t.count(std::string(kForceNetNames[n]) + "." + std::to_string(l) + ".weight"); ++l) {
@@ -57,6 +60,7 @@ py::dict tensors(const DynamicsModel& m) {
   out["feature_std"] = vec(m.feature_std);
   out["z_ref"] = vec(m.z_ref);
   if (m.latent_bank.rows() > 0) out["latent_bank"] = from_matrix(m.latent_bank, {m.latent_bank.rows(), m.latent_bank.cols()});
+  if (m.pose_force_range.size() > 0) out["pose_force_range"] = vec(m.pose_force_range);
   for (int n = 0; n < 4; ++n)
     for (std::size_t l = 0; l < m.nets[n].layers.size(); ++l) {
       const std::string prefix = std::string(kForceNetNames[n]) + "." + std::to_string(l) + ".";
@@ -123,7 +127,8 @@ void bind_dynamics(py::module_& m) {
   // Python's DynamicsModel is the engine: a validated model whose weights are packed once.
   py::class_<DynamicsEngine>(m, "DynamicsModel", "Force networks, statistics and reference latent of a dynamics model.")
       .def_static("from_tensors", &from_tensors, py::arg("tensors"), py::arg("frame_rate"), py::arg("feature_clip") = 5.0f,
-                  py::arg("integrator") = kIntegratorNames[0], py::arg("state_clip") = std::numeric_limits<float>::infinity())
+                  py::arg("integrator") = kIntegratorNames[0], py::arg("state_clip") = std::numeric_limits<float>::infinity(),
+                  py::arg("latent_radius") = std::numeric_limits<float>::infinity())
       .def("tensors", [](const DynamicsEngine& e) { return tensors(e.model()); })
       .def_property_readonly("latent_dim", [](const DynamicsEngine& e) { return e.model().latent_dim; })
       .def_property_readonly("pose_dim", [](const DynamicsEngine& e) { return e.model().pose_dim; })
@@ -131,6 +136,7 @@ void bind_dynamics(py::module_& m) {
       .def_property_readonly("feature_clip", [](const DynamicsEngine& e) { return e.model().feature_clip; })
       .def_property_readonly("integrator", [](const DynamicsEngine& e) { return kIntegratorNames[int(e.model().integrator)]; })
       .def_property_readonly("state_clip", [](const DynamicsEngine& e) { return e.model().state_clip; })
+      .def_property_readonly("latent_radius", [](const DynamicsEngine& e) { return e.model().latent_radius; })
       .def_property_readonly("bf16_weights", &DynamicsEngine::bf16_weights,
                              "True when every weight is a bfloat16 value: the rollout streams 2 bytes per weight")
       .def_property_readonly("step_weight_bytes", &DynamicsEngine::step_weight_bytes,

@@ -137,6 +137,18 @@ void bind_rig(py::module_& m) {
         return "<drape.Rig " + std::to_string(r.joint_count()) + " joints, " + std::to_string(r.meshes.size()) + " meshes>";
       });
   m.def("read_rig", &read_rig, py::arg("path"), py::call_guard<py::gil_scoped_release>());
+  m.def("read_rig_animations", [](const std::string& path, double fps) {
+        std::pair<Rig, std::vector<RigAnimation>> read;
+        {
+          py::gil_scoped_release release;
+          read = read_rig_animations(path, fps);
+        }
+        py::list clips;
+        for (RigAnimation& a : read.second) clips.append(py::make_tuple(a.name, a.start, std::move(a.motion)));
+        return py::make_tuple(std::move(read.first), clips);
+      }, py::arg("path"), py::arg("fps"),
+      "(rig, [(name, start seconds, Motion on the rig's skeleton)]): the file's rig and each of its glTF "
+      "animations, sampled at fps from its first key to its last.");
   m.def("motion_from_joint_matrices", &motion_from_matrices, py::arg("rig"), py::arg("matrices"), py::arg("frame_time"),
         "World-aligned Motion from (frames, joints, 4, 4) rig-space joint transforms (scale is ignored).");
   m.def("bone_poses", [](const Rig& rig, const Motion& motion) {

@@ -22,6 +22,7 @@ add_library(drape_core STATIC
   src/avatar/gaussian_avatar.cpp
   src/io/avatar_file.cpp
   src/io/glb.cpp
+  src/io/animation_format.cpp
   src/io/rig_format.cpp
   src/io/rig_file.cpp
   src/io/file.cpp

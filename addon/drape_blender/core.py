@@ -1,4 +1,4 @@
 """Drape's Python package and compiled core, as shipped inside the add-on. Everything the
 add-on computes goes through here."""
 from .drape import DrapeError, _core  # noqa: F401
-from .drape import avatar, motion, render_avatar, scene_layer  # noqa: F401
+from .drape import avatar, gains, motion, render_avatar, scene_layer  # noqa: F401

@@ -5,6 +5,10 @@ import bpy
 from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, PointerProperty,
                        StringProperty)
 
+from .core import gains
+
+GAIN_HELP = gains.HELP
+
 # The custom property on the avatar object that holds the baked latent, one F-curve per
 # dimension; the renderer reads whatever these curves say.
 LATENT_PROPERTY = "drape_z"
@@ -56,12 +60,10 @@ class DrapeAvatarSettings(bpy.types.PropertyGroup):
                                           "(default: the model's own groups, or the joint-name presets)")
     bank_row: IntProperty(name="Bank row", default=0, min=0)
     seed: IntProperty(name="Seed", default=0, min=0)
-    stiffness: FloatProperty(name="Stiffness", default=1.0, min=0.0, soft_max=4.0,
-                             description="Gain on the spring force pulling the latent back to rest")
-    damping: FloatProperty(name="Damping", default=1.0, min=0.0, soft_max=4.0,
-                           description="Gain on the damping force")
+    stiffness: FloatProperty(name="Stiffness", default=1.0, min=0.0, soft_max=4.0, description=GAIN_HELP["stiffness"])
+    damping: FloatProperty(name="Damping", default=1.0, min=0.0, soft_max=4.0, description=GAIN_HELP["damping"])
     pose_response: FloatProperty(name="Pose response", default=1.0, min=0.0, soft_max=4.0,
-                                 description="Gain on the force driven by the pose")
+                                 description=GAIN_HELP["pose_response"])
 
     # What the last bake covered, so a bake of a sub-range can continue from it.
     baked_start: FloatProperty(default=0.0, options={"HIDDEN"})

@@ -196,6 +196,11 @@ class AvatarModel:
             lines += [f"dynamics         d_z={d.latent_dim}, pose features=96, {d.frame_rate:g} fps, latent bank of {d.bank_size}",
                       f"update           {d.core.integrator}" + (f", networks see the state clamped to "
                                                                   f"±{d.core.state_clip:g}" if d.core.state_clip < float("inf") else ""),
+                      "limits           " + ", ".join([
+                          f"latent within {d.core.latent_radius:.3g} of z_ref" if d.core.latent_radius < float("inf")
+                          else "latent unlimited",
+                          "pose force limited past its trained range" if "pose_force_range" in d.core.tensors()
+                          else "pose force unlimited"]),
                       f"weights          " + ("bfloat16 values" if d.core.bf16_weights else
                                                "float32, used to 16 significant bits (two bfloat16 parts)")
                       + f": {d.core.step_weight_bytes / 1e6:.1f} MB read per step",

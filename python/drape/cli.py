@@ -8,6 +8,7 @@ import sys
 import numpy as np
 
 from . import _core
+from .gains import HELP
 
 
 def _gain(text: str) -> float:
@@ -18,9 +19,10 @@ def _gain(text: str) -> float:
 
 
 def _add_gains(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--stiffness", type=_gain, default=1.0, help="spring gain alpha_spring (default 1)")
-    p.add_argument("--damping", type=_gain, default=1.0, help="damping gain alpha_damp (default 1)")
-    p.add_argument("--pose-response", type=_gain, default=1.0, help="pose force gain alpha_pose (default 1)")
+    p.add_argument("--stiffness", type=_gain, default=1.0, help="alpha_spring, default 1. " + HELP["stiffness"])
+    p.add_argument("--damping", type=_gain, default=1.0, help="alpha_damp, default 1. " + HELP["damping"])
+    p.add_argument("--pose-response", type=_gain, default=1.0,
+                   help="alpha_pose, default 1. " + HELP["pose_response"])
 
 
 def _resolution(text: str) -> tuple[int, int]:
@@ -130,6 +132,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("captures", nargs="+")
     p.add_argument("--out", required=True, help="the markdown report (the JSON goes beside it)")
     p.add_argument("--clips", nargs="*", default=[], help="BVH clips for cross-driving")
+    p.add_argument("--mocap-captures", nargs="*", default=[],
+                   help="captures of the character performing held-out mocap (python3 -m drape capture --motion "
+                        "CLIP.bvh): cross-driving against the garment's truth")
     p.add_argument("--frames", type=int, default=20000, help="length of the stability rollouts")
     p.add_argument("--train-fraction", type=float, default=0.7, help="the split the model was trained with")
     p.add_argument("--ablation-iterations", type=int, default=300,
@@ -261,7 +266,8 @@ def _evaluate_dynamics(args) -> int:
         raise _core.DrapeError("--ablation-iterations must be 0 or more and --frames at least 3")
     results, methods, data = ev.evaluate(args.model, args.captures, args.clips, frames=args.frames,
                                          train_fraction=args.train_fraction,
-                                         ablation_iterations=args.ablation_iterations)
+                                         ablation_iterations=args.ablation_iterations,
+                                         mocap_captures=args.mocap_captures)
     command = "python3 -m drape " + " ".join(shlex.quote(a) for a in (argv_for_provenance() or []))
     out_dir, stem = os.path.dirname(os.path.abspath(args.out)), os.path.splitext(os.path.basename(args.out))[0]
     os.makedirs(os.path.join(out_dir, "images"), exist_ok=True)

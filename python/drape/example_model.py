@@ -6,7 +6,7 @@ import os
 import numpy as np
 import torch
 
-from . import _core, character, procedural
+from . import _core, character, motion_library, procedural
 from .models.dynamics import LatentDynamics, export
 from .motion import pose_features
 
@@ -43,33 +43,43 @@ def make_example_model(path: os.PathLike | str, seed: int = 0, command: str = ""
     return model
 
 
-TRAINING_MOTIONS = ("spin_stop", "circle_walk", "walk_turn_stop")
+# Drape's three default motions, then the motion library's medleys (motion_library.py).
+TRAINING_MOTIONS = ("spin_stop", "circle_walk", "walk_turn_stop", *motion_library.LIBRARY)
+# How the trained example's captures are made, and the CMU clips' for cross-driving (Makefile).
+CAPTURE_SETTINGS = dict(cameras=1, resolution=128, samples=16)
+
+
+def example_captures(workdir: os.PathLike | str, character: os.PathLike | str, progress=print) -> list:
+    """Captures of Drape's default character (from the untrained example file) in a simulated
+    skirt performing TRAINING_MOTIONS, each made once and kept in workdir."""
+    import shutil
+    from pathlib import Path
+
+    from .studio.capture import capture
+    from .studio.presets import settings
+
+    chosen = settings("default", **CAPTURE_SETTINGS)
+    folders = []
+    for k, motion in enumerate(TRAINING_MOTIONS):
+        folder = Path(workdir) / motion
+        if not (folder / "meta.json").exists():
+            shutil.rmtree(folder, ignore_errors=True)
+            progress(f"capturing {motion} ({k + 1} of {len(TRAINING_MOTIONS)})")
+            capture(folder, chosen, motion=motion, character=character, progress=lambda _: None)
+        folders.append(folder)
+    return folders
 
 
 def make_trained_example(path: os.PathLike | str, workdir: os.PathLike | str, character: os.PathLike | str,
                          iterations: int = 300, progress=print) -> dict:
-    """Captures Drape's default character (from the untrained example file) in a simulated skirt
-    performing the default motions, trains the latent dynamics on them and writes the trained
-    example avatar. Returns the held-out figures (evaluation.dynamics.held_out)."""
-    import shutil
-    from pathlib import Path
-
+    """Captures Drape's default character performing TRAINING_MOTIONS (example_captures),
+    trains the latent dynamics on them and writes the trained example avatar. Returns the
+    held-out figures (evaluation.dynamics.held_out)."""
     from .evaluation import dynamics as evaluation
     from .models.dynamics import export
-    from .studio.capture import capture
-    from .studio.presets import settings
     from .training import dynamics as training
 
-    work = Path(workdir)
-    chosen = settings("default", cameras=1, resolution=128, samples=16)
-    folders = []
-    for motion in TRAINING_MOTIONS:
-        folder = work / motion
-        if not (folder / "meta.json").exists():
-            shutil.rmtree(folder, ignore_errors=True)
-            progress(f"capturing {motion}")
-            capture(folder, chosen, motion=motion, character=character, progress=lambda _: None)
-        folders.append(folder)
+    folders = example_captures(workdir, character, progress)
     data = training.load_training_data(folders)
     model, _ = training.train(data, training.Curriculum(iterations=iterations, batch=32), progress=progress)
     held_out = evaluation.held_out([evaluation.Method(evaluation.FULL, evaluation.for_trained(model), True)], data)
@@ -77,10 +87,11 @@ def make_trained_example(path: os.PathLike | str, workdir: os.PathLike | str, ch
         progress(line)
     export(model, path, trained=True,
            trained_on=f"Drape's procedural character in a simulated skirt: {', '.join(TRAINING_MOTIONS)} "
-                      f"(captures in {work}, frontal view, {chosen.resolution} px)",
+                      f"(captures in {workdir}, frontal view, {CAPTURE_SETTINGS['resolution']} px)",
            command=f"python3 -m drape example-model --trained --out {os.fspath(path)}",
-           note=f"held-out latent MSE: {evaluation.held_out_summary(held_out)}. Trained only on Drape's gentle "
-                f"procedural motions; see docs/dynamics-evaluation.md for real mocap",
+           note=f"held-out latent MSE: {evaluation.held_out_summary(held_out)}. Trained on Drape's procedural "
+                f"motions and its motion library (docs/motion-library.md), never on real mocap; "
+                f"docs/dynamics-evaluation.md measures it on CMU clips",
            rig=data.rig, latents=data.space)
     return held_out
 

@@ -30,6 +30,19 @@ def read_rig(path: os.PathLike | str) -> _core.Rig:
     return _core.read_rig(os.fspath(path))
 
 
+def read_rig_animations(path: os.PathLike | str, fps: float = 30.0) -> tuple[_core.Rig, dict[str, _core.Motion]]:
+    """The rig of a glTF file and its animations by name, each sampled at `fps` from its first
+    key to its last as motion on the rig's skeleton (what retarget and pose features read)."""
+    rig, clips = _core.read_rig_animations(os.fspath(path), float(fps))
+    named, taken = {}, {name for name, _, _ in clips}
+    for name, _, motion in clips:
+        unique, k = name, 2
+        while unique in named or (unique != name and unique in taken):  # glTF names need not be unique
+            unique, k = f"{name}_{k}", k + 1
+        named[unique] = motion
+    return rig, named
+
+
 def write_bvh(path: os.PathLike | str, motion: _core.Motion) -> None:
     """Writes a BVH file atomically (root translation, ZXY rotation channels)."""
     _core.write_bvh(os.fspath(path), motion)

@@ -39,24 +39,28 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
 
 
 def _gait(t: np.ndarray, amp: np.ndarray, heading: np.ndarray, speed: np.ndarray, fps: float,
-          start=(0.0, 0.0)) -> _core.Motion:
+          start=(0.0, 0.0), cadence: np.ndarray | float = 0.95, run: np.ndarray | float = 0.0) -> _core.Motion:
     """A walking gait whose stride amplitude (0: standing), heading (radians about +Y, 0 facing
-    +Z) and ground speed (m/s) follow the given curves, one value per frame."""
-    cadence = 0.95  # strides per second
+    +Z) and ground speed (m/s) follow the given curves, one value per frame; `cadence` in
+    strides per second, `run` from 0 (a walk) to 1 (a run: longer strides, deeper knees, bent
+    arms, a forward lean), either a constant or a curve."""
     phase = 2 * np.pi * np.cumsum(cadence * amp) / fps
     s, c = np.sin(phase), np.cos(phase)
+    run = np.broadcast_to(run, t.shape)
 
     rotvec = np.zeros((len(t), len(JOINT_NAMES), 3))
     j = JOINT_NAMES.index
     for side, sign in (("L", 1.0), ("R", -1.0)):
         swing = sign * s
-        rotvec[:, j(f"upper_leg.{side}"), 0] = -0.45 * amp * swing
-        rotvec[:, j(f"lower_leg.{side}"), 0] = amp * (0.35 + 0.35 * np.sin(phase * sign + 1.3 * sign)) + 0.02
+        rotvec[:, j(f"upper_leg.{side}"), 0] = -(0.45 + 0.25 * run) * amp * swing - 0.2 * run * amp
+        rotvec[:, j(f"lower_leg.{side}"), 0] = (amp * (0.35 + 0.35 * np.sin(phase * sign + 1.3 * sign)) + 0.02
+                                                + 0.5 * run * amp * (1 + np.sin(phase * sign + 1.3 * sign)))
         rotvec[:, j(f"foot.{side}"), 0] = -0.15 * amp * swing
         rotvec[:, j(f"upper_arm.{side}"), 2] = -sign * 1.25  # arms down from the T-pose
-        rotvec[:, j(f"upper_arm.{side}"), 0] = 0.35 * amp * swing
-        rotvec[:, j(f"lower_arm.{side}"), 1] = sign * (0.25 + 0.2 * amp * (1 + swing))
+        rotvec[:, j(f"upper_arm.{side}"), 0] = (0.35 + 0.25 * run) * amp * swing
+        rotvec[:, j(f"lower_arm.{side}"), 1] = sign * (0.25 + 0.2 * amp * (1 + swing) + 0.9 * run * amp)
     rotvec[:, j("spine"), 1] = 0.12 * amp * s
+    rotvec[:, j("spine"), 0] = 0.15 * run * amp
     rotvec[:, j("chest"), 1] = 0.08 * amp * s
     rotvec[:, j("head"), 1] = -0.1 * amp * s
 
@@ -72,7 +76,7 @@ def _gait(t: np.ndarray, amp: np.ndarray, heading: np.ndarray, speed: np.ndarray
     translations[:, 0] = OFFSETS[0] + np.cumsum(speed[:, None] * forward, axis=0) / fps
     translations[:, 0, 0] += start[0]
     translations[:, 0, 2] += start[1]
-    translations[:, 0, 1] += 0.025 * amp * c * c
+    translations[:, 0, 1] += (0.025 + 0.05 * run) * amp * c * c
     return _core.Motion(JOINT_NAMES, PARENTS, OFFSETS, rotations, translations, 1.0 / fps)
 
 

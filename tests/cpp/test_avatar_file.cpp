@@ -141,6 +141,9 @@ TEST(AvatarFile, RejectsBadTensorsBehindAValidChecksum) {
       {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["dynamics"]["integrator"] = 1; }, "integrator must be a string"},
       {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["dynamics"]["state_clip"] = -1; }, "state clip must be positive"},
       {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["dynamics"]["state_clip"] = "big"; }, "state_clip must be a number"},
+      {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["dynamics"]["latent_radius"] = -2; }, "latent radius must be positive"},
+      {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["dynamics"]["latent_radius"] = "far"; },
+       "latent_radius must be a number"},
       {[](auto& j, auto&) { j["extensions"]["DRAPE_avatar"]["dynamics"]["joint_groups"] = {{"head", nlohmann::json::array()}}; },
        "all 14 groups"},
       {[](auto& j, auto&) { j["extensionsRequired"] = {{"a", 1}}; }, "extensionsRequired must be an array"},
@@ -165,6 +168,8 @@ TEST(AvatarFile, RoundTripsEveryTensorAndTheProvenance) {
   Avatar a = avatar();
   a.dynamics->integrator = Integrator::kImplicitSpringDamper;
   a.dynamics->state_clip = 6.5f;
+  a.dynamics->pose_force_range = Eigen::VectorXf::LinSpaced(a.dynamics->latent_dim, 0.5f, 2.0f);
+  a.dynamics->latent_radius = 7.25f;
   const auto path = std::filesystem::temp_directory_path() / "drape_roundtrip.glb";
   write_avatar(path.string(), a);
   const Avatar b = read_avatar(path.string());
@@ -174,6 +179,8 @@ TEST(AvatarFile, RoundTripsEveryTensorAndTheProvenance) {
   EXPECT_EQ(b.dynamics->frame_rate, 25);
   EXPECT_EQ(b.dynamics->integrator, Integrator::kImplicitSpringDamper);
   EXPECT_EQ(b.dynamics->state_clip, 6.5f);
+  EXPECT_EQ(b.dynamics->pose_force_range, a.dynamics->pose_force_range);
+  EXPECT_EQ(b.dynamics->latent_radius, 7.25f);
   EXPECT_EQ(b.dynamics->z_ref, a.dynamics->z_ref);
   EXPECT_EQ(b.dynamics->latent_bank, a.dynamics->latent_bank);
   for (int k = 0; k < 4; ++k)

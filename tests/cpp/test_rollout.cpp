@@ -116,6 +116,52 @@ TEST(Rollout, TheNetworksSeeTheStateClamped) {
   EXPECT_THROW(DynamicsEngine{m}, Error);
 }
 
+TEST(Rollout, ThePoseForceIsLimitedBeyondItsTrainedRange) {
+  // With no spring and a constant g, the first step's velocity is g / m: g itself within the
+  // range, the soft limit beyond it (same as limit_pose_force), never past twice the range.
+  const Eigen::Vector4f out{0.9f, -2.0f, -1.0f, 0.5f};
+  DynamicsModel m = small_model(3, true, out);
+  m.integrator = Integrator::kImplicitSpringDamper;
+  const double mass = softplus(out[3]), c = softplus(out[2]);
+  const auto first_v = [&](const DynamicsModel& model) {
+    return rollout(model, random_features(2), 1, 2, MatrixRM::Zero(1, 3), Gains{1.0, 1.0, 0.0}).v.row(1).eval();
+  };
+  const double unlimited = first_v(m)(0);
+  EXPECT_NEAR(unlimited, 0.9 / (mass + c), 1e-6);
+  m.pose_force_range = Eigen::Vector3f(2.0f, 0.9f, 0.3f);
+  const Eigen::RowVectorXf v = first_v(m);
+  EXPECT_FLOAT_EQ(v(0), float(unlimited));  // inside: untouched
+  EXPECT_FLOAT_EQ(v(1), float(unlimited));  // on the edge
+  EXPECT_NEAR(v(2), (0.3 + 0.3 * std::tanh((0.9 - 0.3) / 0.3)) / (mass + c), 1e-6);
+  EXPECT_LT(v(2) * (mass + c), 0.6);
+  EXPECT_FLOAT_EQ(limit_pose_force(-5.0f, 0.5f), -limit_pose_force(5.0f, 0.5f));
+  m.pose_force_range = Eigen::Vector3f(1.0f, 0.0f, 1.0f);
+  EXPECT_THROW(DynamicsEngine{m}, Error);
+  m.pose_force_range = Eigen::Vector2f(1.0f, 1.0f);
+  EXPECT_THROW(DynamicsEngine{m}, Error);
+}
+
+TEST(Rollout, TheLatentStaysWithinItsRadiusOfZRef) {
+  // No spring and no damping: a constant pose force runs the latent away, except that no step
+  // takes it farther than the radius from z_ref; the velocity is the step taken.
+  DynamicsModel m = small_model(4, true, {0.8f, -2.0f, -1.0f, 0.5f});
+  m.integrator = Integrator::kImplicitSpringDamper;
+  const Gains free{1.0, 0.0, 0.0};
+  const MatrixRM z0 = MatrixRM(m.z_ref.transpose());
+  const RolloutResult runaway = rollout(m, random_features(300), 1, 300, z0, free);
+  EXPECT_GT((runaway.z.row(299) - z0).norm(), 1000.0f);
+  m.latent_radius = 2.5f;
+  const RolloutResult held = rollout(m, random_features(300), 1, 300, z0, free);
+  for (int t = 0; t < 300; ++t) EXPECT_LE((held.z.row(t) - z0).norm(), 2.5f * (1 + 1e-5f)) << t;
+  EXPECT_NEAR((held.z.row(299) - z0).norm(), 2.5f, 1e-4f);
+  for (int t = 1; t < 300; ++t) EXPECT_LT((held.v.row(t) - (held.z.row(t) - held.z.row(t - 1))).norm(), 1e-5f) << t;
+  // Inside the radius nothing changes.
+  m.latent_radius = 1e6f;
+  EXPECT_LT((rollout(m, random_features(300), 1, 300, z0, free).z - runaway.z).norm(), 1e-3f * runaway.z.norm());
+  m.latent_radius = 0.0f;
+  EXPECT_THROW(DynamicsEngine{m}, Error);
+}
+
 TEST(Rollout, FrameZeroHoldsTheInitialState) {
   const DynamicsModel m = small_model(5, false);
   const MatrixRM z0 = random_matrix(2, 5, 1.0f);

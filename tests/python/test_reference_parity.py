@@ -79,6 +79,60 @@ def test_the_implicit_update_and_the_state_clamp_match_pytorch(example, referenc
     assert relative_error(rolled.v, v.numpy()) < 1e-4
 
 
+def test_the_pose_force_limit_and_the_latent_radius_match_pytorch(example, reference, tmp_path):
+    """A range small enough that the limit bites on most steps, and a radius the latent reaches:
+    the same numbers in both, kept through the file, and each limit changed them."""
+    features = looped_features(example, MOCAP[2], STEPS + 1)
+    z0 = torch.from_numpy(example.dynamics.initial_state("rest")).reshape(1, -1)
+    with torch.inference_mode():
+        free, _ = reference(torch.from_numpy(features)[None], z0, pose=2.0)
+    reference.pose_force_range = torch.full((128,), 0.02)
+    try:
+        with torch.inference_mode():
+            limited, _ = reference(torch.from_numpy(features)[None], z0, pose=2.0)
+        reach = float(torch.linalg.vector_norm(limited[0] - reference.z_ref, dim=-1).max())
+        reference.latent_radius = 0.5 * reach
+        export(reference, tmp_path / "limited.glb", trained=False)
+        with torch.inference_mode():
+            z, v = reference(torch.from_numpy(features)[None], z0, pose=2.0)
+    finally:
+        reference.pose_force_range, reference.latent_radius = torch.zeros(0), float("inf")
+    core = drape.load(tmp_path / "limited.glb").dynamics
+    np.testing.assert_array_equal(core.core.tensors()["pose_force_range"], np.full(128, 0.02, np.float32))
+    assert core.core.latent_radius == pytest.approx(0.5 * reach)
+    rolled = core.rollout(features=features, init="rest", pose_response=2.0)
+    assert relative_error(rolled.z, z[0].numpy()) < 1e-5
+    assert relative_error(rolled.v, v[0].numpy()) < 1e-5
+    assert np.abs(limited[0].numpy() - free[0].numpy()).max() > 1e-2
+    assert np.linalg.norm(rolled.z - reference.z_ref.numpy(), axis=1).max() <= 0.5 * reach * (1 + 1e-5)
+
+
+def test_the_pose_force_limit_is_the_identity_within_the_range_and_never_past_twice_it():
+    from drape.models.dynamics import limit_pose_force
+    a = torch.tensor([0.5])
+    g = torch.linspace(-10, 10, 2001)
+    out = limit_pose_force(g, a)
+    inside = g.abs() <= 0.5
+    assert torch.equal(out[inside], g[inside])
+    assert (out.abs() <= 1.0).all() and (torch.sign(out) == torch.sign(g)).all()
+    assert (torch.diff(out) >= 0).all()  # monotonic
+    near = limit_pose_force(torch.tensor([0.5 + 1e-3]), a)  # slope 1 across the edge
+    assert abs(float(near) - (0.5 + 1e-3)) < 1e-5
+
+
+def test_the_pose_force_range_is_the_largest_force_of_the_frames_given():
+    model = LatentDynamics(latent_dim=8)
+    rng = np.random.default_rng(0)
+    seqs = [(rng.standard_normal((30, 96)).astype(np.float32), rng.standard_normal((30, 8)).astype(np.float32))
+            for _ in range(2)]
+    model.fit_pose_force_range(seqs)
+    with torch.no_grad():
+        g = [model.nets["pose_force"](model.net_input(model.standardize(torch.from_numpy(f[1:])), torch.from_numpy(z[:-1]),
+                                                      torch.from_numpy(z[:-1] - np.concatenate([z[:1], z[:-2]]))))
+             for f, z in seqs]
+    np.testing.assert_allclose(model.pose_force_range.numpy(), torch.cat(g).abs().amax(0).numpy(), rtol=1e-6)
+
+
 def test_shipped_weights_are_bfloat16_values(example, reference):
     assert example.dynamics.core.bf16_weights
     for layer in reference.modules():

@@ -21,6 +21,18 @@ def capture(tmp_path_factory):
     return out
 
 
+@pytest.fixture(scope="module")
+def mocap_capture(tmp_path_factory):
+    """The character performing a short CMU clip (cross-driving with the garment's truth)."""
+    from conftest import MOCAP
+    clip = next(p for p in MOCAP if "16_27" in p.name)
+    out = tmp_path_factory.mktemp("train") / "mocap"
+    r = subprocess.run([sys.executable, "-m", "drape", "capture", "--preset", "tiny", "--cameras", "1", "--resolution",
+                        "64", "--motion", str(clip), "--out", str(out)], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return out
+
+
 def test_the_curriculum_runs_from_4_to_50_steps_and_0_9_to_0_02():
     c = training.Curriculum(iterations=100)
     assert c.at(0) == (4, pytest.approx(0.9)) and c.at(99) == (50, pytest.approx(0.02))
@@ -50,6 +62,14 @@ def test_training_exports_a_trained_model_with_its_latent_space(capture, tmp_pat
     assert model.trained and str(capture) in model.provenance.trained_on
     assert "train-dynamics" in model.provenance.command
     assert model.dynamics.core.bf16_weights  # the trainer rounds them, for the fast rollout
+    # The trained ranges: the pose force's per dimension, and the latent's radius about z_ref,
+    # 1.25 times the farthest training latent (the first 70 % of the capture trains).
+    dyn = model.dynamics.core
+    assert (dyn.tensors()["pose_force_range"] > 0).all()
+    data = training.load_training_data([capture], space=drape._core.read_avatar(str(out)).latents)
+    s = data.sequences[0]
+    farthest = np.linalg.norm(s.latents[: s.split] - dyn.tensors()["z_ref"], axis=1).max()
+    assert dyn.latent_radius == pytest.approx(1.25 * farthest, rel=1e-5)
     core = drape._core.read_avatar(str(out))
     d = model.dynamics.latent_dim
     assert core.latents.extractor == "masked_crop" and core.latents.projection.shape[0] == d
@@ -64,7 +84,7 @@ def test_training_exports_a_trained_model_with_its_latent_space(capture, tmp_pat
     assert z.shape[1] == d and np.isfinite(z).all()
 
 
-def test_the_evaluation_reports_every_section(capture, tmp_path):
+def test_the_evaluation_reports_every_section(capture, mocap_capture, tmp_path):
     model = tmp_path / "m.glb"
     r = subprocess.run([sys.executable, "-m", "drape", "train-dynamics", str(capture), "--out", str(model),
                         "--iterations", "10", "--batch", "4"], capture_output=True, text=True, timeout=600)
@@ -72,18 +92,27 @@ def test_the_evaluation_reports_every_section(capture, tmp_path):
     from conftest import MOCAP
     out = tmp_path / "eval.md"
     r = subprocess.run([sys.executable, "-m", "drape", "evaluate-dynamics", str(model), str(capture), "--clips",
-                        str(MOCAP[0]), "--frames", "500", "--ablation-iterations", "5", "--out", str(out)],
+                        str(MOCAP[0]), "--frames", "500", "--ablation-iterations", "5", "--mocap-captures",
+                        str(mocap_capture), "--out", str(out)],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     text = out.read_text()
     for section in ("## Held-out motion", "## Stability", "## Cross-driving with CMU mocap", "## Gains",
                     "Command: `python3 -m drape evaluate-dynamics", "(c) pose-window regressor",
-                    "(f) acceleration, no spring-damper", "(a') full model, the paper's update"):
+                    "(f) acceleration, no spring-damper", "(a') full model, the paper's update",
+                    "## Cross-driving with ground truth", "first latent held", "Goals for (a) full model"):
         assert section in text, section
     import json
     results = json.loads(out.with_suffix(".json").read_text())
     assert len(results["methods"]) == 6 and len(results["cross_driving"]) == 1
-    assert [r["rollouts"] for r in results["stability"]] == [27, 27, 1, 1, 1, 1]
+    assert [r["rollouts"] for r in results["stability"]] == [30, 30, 1, 1, 1, 1]
+    # Cross-driving with the truth: the whole mocap capture, every method and both baselines,
+    # and the goals judged from those figures.
+    (row,), (goal,) = results["mocap"], results["mocap_goals"]
+    assert row["frames"] == 61 and len(row["mse"]) == 8 and row["mse"]["(b) static z_ref"] > 0
+    assert goal["vs_static"] == pytest.approx(1 - row["mse"]["(a) full model"] / row["mse"]["(b) static z_ref"])
+    assert goal["max_norm_ratio"] == pytest.approx(row["max_norm_z"]["(a) full model"] / results["training_max_norm_z"])
+    assert isinstance(goal["met"], bool)
     from PIL import Image
     strip = Image.open(tmp_path / "images" / "eval-nearest-frames.png")
     assert strip.height > 7 * 64  # the truth and six methods, a frame high each
@@ -111,9 +140,12 @@ def test_the_ablations_step_as_their_names_say():
 def test_settling_counts_the_frames_until_the_latent_stays_in_its_band():
     from drape.evaluation.dynamics import settling_frames, stop_frame
     features = np.zeros((100, 96), np.float32)
-    features[:40, 1] = 1.0  # group 0 turns at 1 rad/s until frame 40
-    assert stop_frame(features) == 40
-    features[-1, 1] = 1.0
+    features[:40, 1] = 3.0  # group 0 turns at 3 rad/s until frame 40
+    assert 40 <= stop_frame(features) <= 44  # within half the 9-frame window it averages over
+    rng = np.random.default_rng(0)
+    features[40:, 1:84:6] = rng.uniform(0.0, 0.8, (60, 14))  # a standing performer's fidgets and noise
+    assert 40 <= stop_frame(features) <= 44
+    features[-5:, 1] = 3.0
     assert stop_frame(features) is None  # still moving at the end
     t = np.arange(100)
     z = np.zeros((100, 4))

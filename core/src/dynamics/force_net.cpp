@@ -35,6 +35,13 @@ void DynamicsModel::validate() const {
   if ((feature_std.array() <= 0).any()) throw Error("pose feature std must be positive");
   if (!(feature_clip > 0) || !std::isfinite(feature_clip)) throw Error("pose feature clip must be positive");
   if (!(state_clip > 0)) throw Error("state clip must be positive (or infinite: no clamp)");
+  if (!(latent_radius > 0)) throw Error("the latent radius must be positive (or infinite: no limit)");
+  if (pose_force_range.size() != 0) {
+    if (pose_force_range.size() != latent_dim)
+      throw Error("the pose force range must have " + std::to_string(latent_dim) + " entries");
+    check_finite(pose_force_range.data(), pose_force_range.size(), "pose force range");
+    if ((pose_force_range.array() <= 0).any()) throw Error("the pose force range must be positive");
+  }
   if (z_ref.size() != latent_dim) throw Error("z_ref must have " + std::to_string(latent_dim) + " entries");
   check_finite(z_ref.data(), z_ref.size(), "z_ref");
   if (latent_bank.rows() > 0 && latent_bank.cols() != latent_dim)

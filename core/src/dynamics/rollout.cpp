@@ -224,6 +224,10 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
       for (std::size_t l = 0; l < hidden[n].size(); ++l)
         hidden[n][l].hold(K, (l == 0 ? nets[n].state_in : nets[n].hidden[l - 1]).out());
     }
+    const bool limited = model.pose_force_range.size() != 0;
+    const bool radius_limited = std::isfinite(model.latent_radius);
+    Eigen::RowVectorXf before(D);  // a row's z before its step, when the radius may shorten it
+    Buffer g_limited(limited ? D : 0);
     std::array<Buffer, 4> pose_part;  // per net: (feature_batch * chunk rows) x padded width
     Buffer standardized;
     DenseInput state_input;
@@ -287,12 +291,26 @@ RolloutResult DynamicsEngine::rollout(const MatrixRM& features, int feature_batc
       for (int k = 0; k < K; ++k) {
         auto zk = z.row(k);
         auto vk = v.row(k);
-        const auto g = force(kPoseForce, k), kappa = force(kStiffness, k), c = force(kDamping, k), m = force(kMass, k);
+        if (limited) {
+          const float* raw = out[kPoseForce].data() + std::size_t(k) * ld;
+          for (int i = 0; i < D; ++i) g_limited[i] = limit_pose_force(raw[i], model.pose_force_range[i]);
+        }
+        const auto g = limited ? Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(g_limited.data(), D)
+                               : force(kPoseForce, k);
+        const auto kappa = force(kStiffness, k), c = force(kDamping, k), m = force(kMass, k);
         if (model.integrator == Integrator::kImplicitSpringDamper)
           vk = (m * vk.array() + ap * g - as * kappa * (zk - z_ref).array()) / (m + ad * c + as * kappa);
         else
           vk.array() += (ap * g - ad * c * vk.array() - as * kappa * (zk - z_ref).array()) / m;
+        if (radius_limited) before = zk;
         zk += vk;
+        if (radius_limited) {
+          const float reach = (zk - z_ref).norm();
+          if (reach > model.latent_radius) {
+            zk = z_ref + (zk - z_ref) * (model.latent_radius / reach);
+            vk = zk - before;
+          }
+        }
       }
       if (!all_finite(z.data(), z.size()) || !all_finite(v.data(), v.size())) {
         if (worker == 0) {

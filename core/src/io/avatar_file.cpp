@@ -67,6 +67,10 @@ DynamicsModel read_dynamics(const tinygltf::Model& model, const json& ext, const
     if (!d["state_clip"].is_number()) throw Error(source + ": dynamics.state_clip must be a number");
     m.state_clip = d["state_clip"].get<float>();
   }
+  if (d.contains("latent_radius")) {
+    if (!d["latent_radius"].is_number()) throw Error(source + ": dynamics.latent_radius must be a number");
+    m.latent_radius = d["latent_radius"].get<float>();
+  }
   if (d.contains("integrator")) {
     if (!d["integrator"].is_string()) throw Error(source + ": dynamics.integrator must be a string");
     try {
@@ -102,6 +106,8 @@ DynamicsModel read_dynamics(const tinygltf::Model& model, const json& ext, const
   m.feature_std = vector_of(tensor("dynamics.feature_std"), m.pose_dim, "dynamics.feature_std", source);
   m.z_ref = vector_of(tensor("dynamics.z_ref"), m.latent_dim, "dynamics.z_ref", source);
   if (tensors.contains("dynamics.latent_bank")) m.latent_bank = matrix_of(tensor("dynamics.latent_bank"), "dynamics.latent_bank", source);
+  if (tensors.contains("dynamics.pose_force_range"))
+    m.pose_force_range = vector_of(tensor("dynamics.pose_force_range"), m.latent_dim, "dynamics.pose_force_range", source);
   const json& layers = member(d, "layers", "dynamics", source);
   for (int n = 0; n < 4; ++n) {
     ForceNet& net = m.nets[n];
@@ -266,11 +272,14 @@ std::vector<unsigned char> serialize_avatar(const Avatar& a) {
                        {"layers", layers}};
     if (!m.joint_groups.empty()) ext["dynamics"]["joint_groups"] = m.joint_groups;
     if (std::isfinite(m.state_clip)) ext["dynamics"]["state_clip"] = m.state_clip;
+    if (std::isfinite(m.latent_radius)) ext["dynamics"]["latent_radius"] = m.latent_radius;
     w.add_tensor("dynamics.feature_mean", {m.pose_dim}, m.feature_mean.data());
     w.add_tensor("dynamics.feature_std", {m.pose_dim}, m.feature_std.data());
     w.add_tensor("dynamics.z_ref", {m.latent_dim}, m.z_ref.data());
     if (m.latent_bank.rows() > 0)
       w.add_tensor("dynamics.latent_bank", {long(m.latent_bank.rows()), long(m.latent_bank.cols())}, m.latent_bank.data());
+    if (m.pose_force_range.size() > 0)
+      w.add_tensor("dynamics.pose_force_range", {m.latent_dim}, m.pose_force_range.data());
     for (int n = 0; n < 4; ++n)
       for (std::size_t l = 0; l < m.nets[n].layers.size(); ++l) {
         const Dense& d = m.nets[n].layers[l];

@@ -51,11 +51,7 @@ Quat rotation_of(const Mat4& m, const std::string& what, const std::string& sour
   }
 }
 
-struct Hierarchy {
-  std::vector<int> parent;  // per node
-  std::vector<int> order;   // every node reachable from a root, parents first
-  std::vector<Mat4> global;
-};
+}  // namespace
 
 Hierarchy hierarchy(const tinygltf::Model& model, const std::string& source) {
   const int N = int(model.nodes.size());
@@ -84,6 +80,8 @@ Hierarchy hierarchy(const tinygltf::Model& model, const std::string& source) {
   return h;
 }
 
+namespace {
+
 std::vector<Mat4> inverse_binds(const tinygltf::Model& model, const tinygltf::Skin& skin, const std::string& source) {
   std::vector<Mat4> out(skin.joints.size(), Mat4::Identity());
   if (skin.inverseBindMatrices < 0) return out;
@@ -104,9 +102,50 @@ void unique_names(std::vector<std::string>& names) {
   }
 }
 
+// Joints in the order the skins list them (the order their author chose) when every parent
+// comes before its children there; otherwise in hierarchy order.
+std::vector<int> joint_order(const tinygltf::Model& model, const Hierarchy& h, const std::vector<char>& is_joint) {
+  std::vector<int> order;
+  std::vector<char> listed(is_joint.size(), 0);
+  for (const auto& skin : model.skins)
+    for (int j : skin.joints)
+      if (!listed[std::size_t(j)]) listed[std::size_t(j)] = 1, order.push_back(j);
+  std::vector<char> seen(is_joint.size(), 0);
+  bool parents_first = true;
+  for (int n : order) {
+    for (int a = h.parent[std::size_t(n)]; a >= 0; a = h.parent[std::size_t(a)])
+      if (is_joint[std::size_t(a)]) {
+        parents_first = parents_first && seen[std::size_t(a)];
+        break;
+      }
+    seen[std::size_t(n)] = 1;
+  }
+  if (!parents_first) {
+    order.clear();
+    for (int n : h.order)
+      if (is_joint[std::size_t(n)]) order.push_back(n);
+  }
+  return order;
+}
+
+std::vector<char> joint_flags(const tinygltf::Model& model, const std::string& source) {
+  const int N = int(model.nodes.size());
+  std::vector<char> is_joint(std::size_t(N), 0);
+  for (const auto& skin : model.skins)
+    for (int j : skin.joints) {
+      if (j < 0 || j >= N) fail(source, "skin '" + skin.name + "' lists node " + std::to_string(j) + ", which does not exist");
+      is_joint[std::size_t(j)] = 1;
+    }
+  return is_joint;
+}
+
 }  // namespace
 
 bool has_rig(const tinygltf::Model& model) { return !model.skins.empty(); }
+
+std::vector<int> joint_nodes(const tinygltf::Model& model, const Hierarchy& h, const std::string& source) {
+  return joint_order(model, h, joint_flags(model, source));
+}
 
 // The model's materials and the textures their base colours use, checked.
 static void read_materials(const tinygltf::Model& model, const std::string& source, Rig& rig) {
@@ -158,12 +197,7 @@ Rig read_rig(const tinygltf::Model& model, const std::string& source) {
   const Hierarchy h = hierarchy(model, source);
   const int N = int(model.nodes.size());
 
-  std::vector<char> is_joint(std::size_t(N), 0);
-  for (const auto& skin : model.skins)
-    for (int j : skin.joints) {
-      if (j < 0 || j >= N) fail(source, "skin '" + skin.name + "' lists node " + std::to_string(j) + ", which does not exist");
-      is_joint[std::size_t(j)] = 1;
-    }
+  const std::vector<char> is_joint = joint_flags(model, source);
   // The rest pose is the bind pose the meshes were skinned in: joint = mesh node * IBM^-1 (the
   // node hierarchy may hold an animation pose instead, as mannequiny's does). Joints of a skin
   // no mesh uses, or without inverse bind matrices, rest where the hierarchy puts them.
@@ -191,28 +225,7 @@ Rig read_rig(const tinygltf::Model& model, const std::string& source) {
       bound[j] = 1;
     }
   }
-  // Joints in the order the skins list them (the order their author chose) when every parent
-  // comes before its children there; otherwise in hierarchy order.
-  std::vector<int> order;
-  std::vector<char> listed(std::size_t(N), 0);
-  for (const auto& skin : model.skins)
-    for (int j : skin.joints)
-      if (!listed[std::size_t(j)]) listed[std::size_t(j)] = 1, order.push_back(j);
-  std::vector<char> seen(std::size_t(N), 0);
-  bool parents_first = true;
-  for (int n : order) {
-    for (int a = h.parent[std::size_t(n)]; a >= 0; a = h.parent[std::size_t(a)])
-      if (is_joint[std::size_t(a)]) {
-        parents_first = parents_first && seen[std::size_t(a)];
-        break;
-      }
-    seen[std::size_t(n)] = 1;
-  }
-  if (!parents_first) {
-    order.clear();
-    for (int n : h.order)
-      if (is_joint[std::size_t(n)]) order.push_back(n);
-  }
+  const std::vector<int> order = joint_order(model, h, is_joint);
   Rig rig;
   std::vector<int> joint_of_node(std::size_t(N), -1);
   for (int n : order) {

@@ -24,7 +24,9 @@ from ..training import dynamics as training
 
 FULL, PAPER = "(a) full model", "(a') full model, the paper's update"
 STATIC, HELD = "(b) static z_ref", "last training latent held"
-MOVING = 0.1  # rad/s: a body whose every group turns slower than this holds its pose
+FIRST = "first latent held"
+MOVING = 1.0  # rad/s: a body whose every group turns slower than this (over HOLD_WINDOW) holds its pose
+HOLD_WINDOW = 9  # frames: real capture's noise alone turns a standing body's joints at about 0.5 rad/s
 BAND = 0.1    # settled: within this fraction of the truth's largest excursion after the stop
 
 
@@ -87,12 +89,15 @@ def train_ablations(data, iterations: int, progress=print) -> list[Method]:
 
 
 def evaluate(model_path, captures, clips=(), frames: int = 20000, train_fraction: float = 0.7,
-             ablation_iterations: int = 300, progress=print) -> tuple[dict, list, object]:
+             ablation_iterations: int = 300, mocap_captures=(), progress=print) -> tuple[dict, list, object]:
     """(every figure of the report, the methods, the training data), the captures read once;
-    `ablation_iterations` 0 leaves the ablations out."""
+    `ablation_iterations` 0 leaves the ablations out; `mocap_captures` are captures of the
+    character performing held-out mocap (cross-driving with the garment's truth)."""
     model = load(model_path)
     dyn = model.require_dynamics()
     data = load_training_data(model_path, captures, train_fraction)
+    mocap_data = (training.load_training_data(mocap_captures, train_fraction, space=data.space)
+                  if mocap_captures else None)
     methods = [Method(FULL, dyn, True)]
     if ablation_iterations > 0:
         methods += train_ablations(data, ablation_iterations, progress)
@@ -101,7 +106,14 @@ def evaluate(model_path, captures, clips=(), frames: int = 20000, train_fraction
     return {"model": str(model_path), "provenance": ("trained on " + p.trained_on) if p.trained else "UNTRAINED",
             "ablation_iterations": ablation_iterations, "methods": [m.label for m in methods],
             "held_out": held_out(methods, data), "stability": stability(methods, data, frames=frames),
-            "cross_driving": cross_driving(methods, clips), "gains": gains(dyn, data)}, methods, data
+            "cross_driving": cross_driving(methods, clips), "gains": gains(dyn, data),
+            **({} if mocap_data is None else mocap_results(methods, data, mocap_data))}, methods, data
+
+
+def mocap_results(methods, data, mocap_data) -> dict:
+    rows = mocap(methods, mocap_data)
+    norm = training_norm(data)
+    return {"mocap": rows, "training_max_norm_z": norm, "mocap_goals": mocap_goals(rows, norm)}
 
 
 def _jitter(z: np.ndarray) -> float:
@@ -111,8 +123,14 @@ def _jitter(z: np.ndarray) -> float:
 
 def stop_frame(features: np.ndarray) -> int | None:
     """The first frame from which the body holds its pose to the end (every group's mean
-    angular speed below MOVING), or None when it is still moving at the end."""
-    moving = np.nonzero(features[:, 1:84:6].max(axis=1) > MOVING)[0]
+    angular speed, averaged over HOLD_WINDOW frames, below MOVING), or None when it is still
+    moving at the end."""
+    omega = features[:, 1:84:6]
+    k = HOLD_WINDOW // 2
+    padded = np.pad(omega, ((k, k), (0, 0)), mode="edge")
+    smooth = np.stack([np.convolve(padded[:, g], np.ones(HOLD_WINDOW) / HOLD_WINDOW, mode="valid")
+                       for g in range(omega.shape[1])], axis=1)
+    moving = np.nonzero(smooth.max(axis=1) > MOVING)[0]
     stop = 0 if len(moving) == 0 else int(moving[-1]) + 1
     return stop if stop < len(features) else None
 
@@ -130,31 +148,72 @@ def settling_frames(z, z_ref, stop: int, band: float) -> int:
     return 0 if len(outside) == 0 else int(outside[-1]) + 1
 
 
+def _compare(methods, name, features, truth, z0, v0, history, held_label, held) -> dict:
+    """Every method's free rollout over `features` from (z0, v0), beside z_ref and a held
+    latent, against the extracted latents `truth`: MSE, jitter, max |z| and settling."""
+    z_ref = methods[0].dynamics.z_ref
+    rolled = {m.label: m.rollout(features, z0, v0, history=history) for m in methods}
+    rolled = {k: (np.full(truth.shape, np.inf, np.float32) if r is None else r[0]) for k, r in rolled.items()}
+    rolled[STATIC] = np.broadcast_to(z_ref, truth.shape)
+    rolled[held_label] = np.broadcast_to(held, truth.shape)
+    row = {"capture": name, "frames": len(truth),
+           "mse": {k: float(((z - truth) ** 2).mean()) for k, z in rolled.items()},
+           "jitter": {**{k: _jitter(z) for k, z in rolled.items()}, "extracted": _jitter(truth)},
+           "max_norm_z": {**{m.label: float(np.linalg.norm(rolled[m.label], axis=1).max()) for m in methods},
+                          "extracted": float(np.linalg.norm(truth, axis=1).max())}}
+    stop = stop_frame(features)
+    if stop is not None and len(truth) - stop >= 20:
+        d = _distance(truth, z_ref)[stop:]
+        band = BAND * float(np.abs(d - d[-5:].mean()).max())
+        row["settling"] = {"hold_frames": len(truth) - stop,
+                           **{m.label: (settling_frames(rolled[m.label], z_ref, stop, band)
+                                        if np.isfinite(rolled[m.label]).all() else None) for m in methods},
+                           "extracted": settling_frames(truth, z_ref, stop, band)}
+    return row
+
+
 def held_out(methods, data) -> list[dict]:
     """Per capture: each method's free rollout over the held-out part, from the true state at
     its start, against the extracted latents; beside z_ref and the last training latent held."""
-    rows = []
-    z_ref = methods[0].dynamics.z_ref
-    for s in data.sequences:
-        truth = s.latents[s.split:]
-        z0, v0 = s.latents[s.split], s.latents[s.split] - s.latents[s.split - 1]
-        rolled = {m.label: m.rollout(s.features[s.split:], z0, v0, history=s.features[:s.split]) for m in methods}
-        rolled = {k: (np.full(truth.shape, np.inf, np.float32) if r is None else r[0]) for k, r in rolled.items()}
-        rolled[STATIC] = np.broadcast_to(z_ref, truth.shape)
-        rolled[HELD] = np.broadcast_to(s.latents[s.split - 1], truth.shape)
-        row = {"capture": s.name, "frames": len(truth),
-               "mse": {k: float(((z - truth) ** 2).mean()) for k, z in rolled.items()},
-               "jitter": {**{k: _jitter(z) for k, z in rolled.items()}, "extracted": _jitter(truth)}}
-        stop = stop_frame(s.features[s.split:])
-        if stop is not None and len(truth) - stop >= 20:
-            d = _distance(truth, z_ref)[stop:]
-            band = BAND * float(np.abs(d - d[-5:].mean()).max())
-            row["settling"] = {"hold_frames": len(truth) - stop,
-                               **{k: (settling_frames(z, z_ref, stop, band) if np.isfinite(z).all() else None)
-                                  for k, z in rolled.items() if k not in (STATIC, HELD)},
-                               "extracted": settling_frames(truth, z_ref, stop, band)}
-        rows.append(row)
-    return rows
+    return [_compare(methods, s.name, s.features[s.split:], s.latents[s.split:], s.latents[s.split],
+                     s.latents[s.split] - s.latents[s.split - 1], s.features[:s.split], HELD, s.latents[s.split - 1])
+            for s in data.sequences]
+
+
+def mocap(methods, mocap_data) -> list[dict]:
+    """Per mocap capture (the character performing a CMU clip in the studio, so the garment's
+    truth is known; none of it trained anything): each method's free rollout over the whole
+    capture from its first frame, where the studio's preroll has left the cloth at rest (v = 0),
+    beside z_ref and that first latent held."""
+    return [_compare(methods, s.name, s.features, s.latents, s.latents[0], np.zeros_like(s.latents[0]), None,
+                     FIRST, s.latents[0]) for s in mocap_data.sequences]
+
+
+def training_norm(data) -> float:
+    """The largest |z| of the training parts' extracted latents."""
+    return float(max(np.linalg.norm(s.latents[: s.split], axis=1).max() for s in data.sequences))
+
+
+def mocap_goals(rows, norm: float) -> list[dict]:
+    """Per mocap capture, the issue's goals for the full model: >= 20 % lower latent MSE than
+    z_ref and than the pose-window regressor, no worse than direct prediction, max |z| within
+    1.25x the training latents' largest, settling within 30 % of the garment's own."""
+    out = []
+    for r in rows:
+        mse = r["mse"]
+        goal = {"capture": r["capture"],
+                "vs_static": 1 - mse[FULL] / mse[STATIC],
+                "vs_window": 1 - mse[FULL] / mse[ablations.LABELS["window"]] if ablations.LABELS["window"] in mse else None,
+                "vs_direct": 1 - mse[FULL] / mse[ablations.LABELS["direct"]] if ablations.LABELS["direct"] in mse else None,
+                "max_norm_ratio": r["max_norm_z"][FULL] / norm}
+        settle = r.get("settling")
+        goal["settling_ratio"] = (settle[FULL] / settle["extracted"] if settle and settle.get(FULL) is not None
+                                  and settle["extracted"] > 0 else None)
+        goal["met"] = (goal["vs_static"] >= 0.2 and (goal["vs_window"] is None or goal["vs_window"] >= 0.2)
+                       and (goal["vs_direct"] is None or goal["vs_direct"] >= 0.0) and goal["max_norm_ratio"] <= 1.25
+                       and (goal["settling_ratio"] is None or abs(goal["settling_ratio"] - 1) <= 0.3))
+        out.append(goal)
+    return out
 
 
 def _looped(data, frames):
@@ -162,14 +221,19 @@ def _looped(data, frames):
     return np.tile(looped, (-(-frames // len(looped)), 1))[:frames]
 
 
+# (stiffness, damping, pose) beyond [0, 4] where artists push: a stiff spring, no damping, both.
+EXTREME_GAINS = ((10.0, 1.0, 1.0), (1.0, 0.0, 1.0), (10.0, 0.0, 4.0))
+
+
 def stability(methods, data, frames: int = 20000, gains=(0.0, 2.0, 4.0)) -> list[dict]:
     """Per method, max |z| over `frames`-long rollouts on the captures' motions looped: for
-    every combination of the three gains from `gains` where the method has gains, overall and
-    with the spring on (with no spring nothing pulls z back, so it drifts by design)."""
+    every combination of the three gains from `gains` and the EXTREME_GAINS where the method
+    has gains, overall and with the spring on (with no spring nothing pulls z back, so it
+    drifts by design)."""
     looped = _looped(data, frames)
     rows = []
     for m in methods:
-        combos = list(itertools.product(gains, repeat=3)) if m.has_gains else [(1.0, 1.0, 1.0)]
+        combos = [*itertools.product(gains, repeat=3), *EXTREME_GAINS] if m.has_gains else [(1.0, 1.0, 1.0)]
         worst, worst_sprung, diverged = 0.0, 0.0, 0
         for k, d, p in combos:
             r = m.rollout(looped, m.dynamics.z_ref if m.has_gains else data.sequences[0].latents[0],

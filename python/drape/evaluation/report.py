@@ -1,7 +1,8 @@
 """The markdown of docs/dynamics-evaluation.md, from evaluation.dynamics.evaluate()'s figures."""
 from __future__ import annotations
 
-from .dynamics import FULL, HELD, STATIC, _name
+from ..gains import HELP as GAIN_HELP
+from .dynamics import FIRST, FULL, HELD, STATIC, _name
 
 
 def _num(x, digits=4):
@@ -54,9 +55,13 @@ def markdown(results: dict, command: str, strip: str | None = None) -> str:
     lines += ["", "## Stability", "",
               f"Max |z| over rollouts of {results['stability'][0]['frames']:,} frames on the captures' motions looped, "
               "from z_ref; for the spring-damper models every combination of stiffness, damping and pose gains in "
-              "{0, 2, 4} (27 rollouts), the others at their only setting. With the spring gain at 0 nothing pulls z "
-              "back, so it drifts with the pose force by design; the last column leaves those out.", ""]
-    lines += _table(["method", "rollouts", "diverged", "max |z|", "max |z|, spring on"],
+              "{0, 2, 4} and three beyond (stiffness 10; damping 0; stiffness 10 with damping 0 and pose 4), 30 "
+              "rollouts, the others at their only setting. With the spring gain at 0 nothing pulls z back, so it "
+              "drifts with the pose force by design (and with the damping at 0 as well, runs away); the last column "
+              "leaves those out. What each gain does, as the add-on's tooltips and the CLI's help say it "
+              "(python/drape/gains.py):", "",
+              *(f"- **{name.replace('_', ' ')}**: {text}" for name, text in GAIN_HELP.items()), ""]
+    lines += _table(["method", "rollouts", "diverged", "max \\|z\\|", "max \\|z\\|, spring on"],
                     [[r["method"], str(r["rollouts"]), str(r["diverged"]), f"{r['max_norm_z']:.3g}",
                       f"{r['max_norm_z_spring_on']:.3g}"] for r in results["stability"]])
     lines += ["", "## Cross-driving with CMU mocap", "",
@@ -66,6 +71,8 @@ def markdown(results: dict, command: str, strip: str | None = None) -> str:
                     [[_name(r["clip"]), str(r["frames"]),
                       *("diverged" if r[m] is None else f"{r[m]['max_norm_z']:.1f} / {r[m]['jitter']:.3f}"
                         for m in methods)] for r in results["cross_driving"]])
+    if "mocap" in results:
+        lines += _mocap(results, methods)
     g = results["gains"]
     yes = lambda a, b: "yes" if b < a else "no"
     lines += ["", f"## Gains (paper §4.2), on {FULL}", ""]
@@ -77,3 +84,37 @@ def markdown(results: dict, command: str, strip: str | None = None) -> str:
         ["pose", "frames to half the peak response", f"{g['pose']['x0.5']:.1f}", f"{g['pose']['x2']:.1f}",
          yes(g['pose']['x0.5'], g['pose']['x2'])]])
     return "\n".join(lines) + "\n"
+
+
+def _mocap(results: dict, methods: list) -> list:
+    rows, goals = results["mocap"], results["mocap_goals"]
+    names = [_name(r["capture"]) for r in rows]
+    pct = lambda x: "–" if x is None else f"{100 * x:+.0f} %"
+    lines = ["", "## Cross-driving with ground truth: the character performing CMU mocap", "",
+             "The studio captured Drape's character in its skirt performing each CMU clip, so the garment's truth "
+             "is known there: its extracted latents. None of these captures trained anything. Each method rolls out "
+             "freely over the whole capture from its first frame (the cloth at rest after the studio's preroll), "
+             "beside z_ref and that first latent held.", "", "Latent MSE (lower is better):", ""]
+    order = methods + [STATIC, FIRST]
+    lines += _table(["method", *names, "mean"],
+                    [[m, *(_num(r["mse"][m]) for r in rows), _num(sum(r["mse"][m] for r in rows) / len(rows))]
+                     for m in order])
+    lines += ["", "Jitter (mean norm of the second difference):", ""]
+    lines += _table(["method", *names], [[m, *(_num(r["jitter"][m]) for r in rows)] for m in methods + ["extracted"]])
+    lines += ["", f"Max |z| (the training latents' largest is {results['training_max_norm_z']:.2f}):", ""]
+    lines += _table(["method", *names],
+                    [[m, *(f"{r['max_norm_z'][m]:.1f}" for r in rows)] for m in methods + ["extracted"]])
+    settled = [r for r in rows if "settling" in r]
+    if settled:
+        lines += ["", "Settling after the clip's last move (frames, as above):", ""]
+        lines += _table(["method", *(f"{_name(r['capture'])} ({r['settling']['hold_frames']} held)" for r in settled)],
+                        [[m, *("diverged" if r["settling"][m] is None else str(r["settling"][m]) for r in settled)]
+                         for m in methods + ["extracted"]])
+    lines += ["", f"Goals for {FULL}: latent MSE at least 20 % below (b) static z_ref and (c) the pose-window "
+              "regressor, no worse than (d) direct z_t, max |z| within 1.25× the training latents' largest, "
+              "settling within ±30 % of the garment's own (where the clip ends held).", ""]
+    lines += _table(["capture", "vs (b)", "vs (c)", "vs (d)", "max \\|z\\| / training", "settling / garment", "met"],
+                    [[_name(g["capture"]), pct(g["vs_static"]), pct(g["vs_window"]), pct(g["vs_direct"]),
+                      f"{g['max_norm_ratio']:.2f}", "–" if g["settling_ratio"] is None else f"{g['settling_ratio']:.2f}",
+                      "yes" if g["met"] else "**no**"] for g in goals])
+    return lines

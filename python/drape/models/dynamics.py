@@ -20,6 +20,14 @@ INTEGRATORS = ("semi_implicit_euler", "implicit_spring_damper")  # see core/incl
 POSITIVE = {"stiffness", "damping", "mass"}
 
 
+def limit_pose_force(g: torch.Tensor, range_: torch.Tensor) -> torch.Tensor:
+    """The core's limit_pose_force (core/include/drape/dynamics/model.hpp): g where |g| is
+    within the trained range a, beyond it a + a tanh((|g| - a) / a), so never past 2a."""
+    m = g.abs()
+    limited = range_ + range_ * torch.tanh((m - range_) / range_)
+    return torch.where(m <= range_, g, torch.copysign(limited, g))
+
+
 class ForceMLP(nn.Module):
     """`hidden_layers` fully connected layers with GELU, then a linear map to d_z (softplus
     when the output must be positive)."""
@@ -98,8 +106,9 @@ class LatentDynamics(LatentRollout):
 
     def __init__(self, latent_dim: int = 128, pose_dim: int = 96, width: int = 256, hidden_layers: int = 4,
                  frame_rate: float = 30.0, feature_clip: float = 5.0, integrator: str = "semi_implicit_euler",
-                 state_clip: float = math.inf):
+                 state_clip: float = math.inf, latent_radius: float = math.inf):
         super().__init__(latent_dim, pose_dim, frame_rate, feature_clip, state_clip)
+        self.latent_radius = float(latent_radius)  # how far from z_ref the latent may go (the core's)
         if integrator not in INTEGRATORS:
             raise _core.DrapeError(f"integrator '{integrator}' is not one Drape knows ({', '.join(INTEGRATORS)})")
         self.integrator = integrator
@@ -108,6 +117,7 @@ class LatentDynamics(LatentRollout):
         self.nets = nn.ModuleDict({name: ForceMLP(in_dim, latent_dim, width, hidden_layers, name in POSITIVE)
                                    for name in FORCE_NETS})
         self.register_buffer("latent_bank", torch.zeros(0, latent_dim))
+        self.register_buffer("pose_force_range", torch.zeros(0))  # empty: no limit (fit_pose_force_range)
 
     @torch.no_grad()
     def init_at_rest(self, stiffness: float = 0.05, damping: float = 0.3, mass: float = 1.0,
@@ -138,6 +148,8 @@ class LatentDynamics(LatentRollout):
         """One update from standardized features f (K, 96) and the state (K, d_z) of the previous frame."""
         x = self.net_input(f, z, v)
         g = self.nets["pose_force"](x)
+        if self.pose_force_range.numel():
+            g = limit_pose_force(g, self.pose_force_range)
         kappa = self.nets["stiffness"](x)
         c = self.nets["damping"](x)
         m = self.nets["mass"](x)
@@ -145,7 +157,38 @@ class LatentDynamics(LatentRollout):
             v = (m * v + pose * g - spring * kappa * (z - self.z_ref)) / (m + damping * c + spring * kappa)
         else:
             v = v + (pose * g - damping * c * v - spring * kappa * (z - self.z_ref)) / m
-        return z + v, v
+        new = z + v
+        if math.isfinite(self.latent_radius):  # a step past the radius is shortened towards z_ref
+            offset = new - self.z_ref
+            reach = torch.linalg.vector_norm(offset, dim=-1, keepdim=True)
+            past = reach > self.latent_radius
+            shortened = self.z_ref + offset * (self.latent_radius / torch.where(past, reach, torch.ones_like(reach)))
+            new, v = torch.where(past, shortened, new), torch.where(past, shortened - z, v)
+        return new, v
+
+    @torch.no_grad()
+    def fit_pose_force_range(self, sequences) -> "LatentDynamics":
+        """Sets the pose force's range (per dimension, the largest |g|) over the states of
+        training: `sequences` of (raw features (N, 96), extracted latents (N, d_z)) pairs of
+        consecutive frames, each step reading the frame before, its velocity the difference
+        from the one before that (zero at the first)."""
+        peak = torch.zeros(self.latent_dim)
+        for features, latents in sequences:
+            features, latents = torch.as_tensor(features), torch.as_tensor(latents)
+            z = latents[:-1]
+            v = z - torch.cat([latents[:1], latents[:-2]])
+            g = self.nets["pose_force"](self.net_input(self.standardize(features[1:]), z, v))
+            peak = torch.maximum(peak, g.abs().amax(dim=0))
+        self.pose_force_range = peak.clamp_min(1e-6)
+        return self
+
+    @torch.no_grad()
+    def fit_latent_radius(self, latents, reach: float = 1.25) -> "LatentDynamics":
+        """Sets the latent radius to `reach` times the farthest any of `latents` (arrays of
+        extracted training latents) lies from z_ref."""
+        farthest = max(float(torch.linalg.vector_norm(torch.as_tensor(z) - self.z_ref, dim=-1).max()) for z in latents)
+        self.latent_radius = reach * farthest
+        return self
 
     # --- the avatar file ---------------------------------------------------------------------
 
@@ -153,6 +196,8 @@ class LatentDynamics(LatentRollout):
         out = {"feature_mean": self.feature_mean, "feature_std": self.feature_std, "z_ref": self.z_ref}
         if self.latent_bank.shape[0] > 0:
             out["latent_bank"] = self.latent_bank
+        if self.pose_force_range.numel():
+            out["pose_force_range"] = self.pose_force_range
         for name, net in self.nets.items():
             for i, layer in enumerate(net.linear_layers()):
                 out[f"{name}.{i}.weight"] = layer.weight
@@ -161,7 +206,7 @@ class LatentDynamics(LatentRollout):
 
     def to_core(self) -> _core.DynamicsModel:
         core = _core.DynamicsModel.from_tensors(self.core_tensors(), self.frame_rate, self.feature_clip,
-                                                self.integrator, self.state_clip)
+                                                self.integrator, self.state_clip, self.latent_radius)
         core.joint_groups = self.joint_groups
         return core
 
@@ -174,15 +219,16 @@ class LatentDynamics(LatentRollout):
                                    "the PyTorch reference needs them equal")
         model = cls(core.latent_dim, core.pose_dim, width=sizes[1], hidden_layers=len(sizes) - 2,
                     frame_rate=core.frame_rate, feature_clip=core.feature_clip, integrator=core.integrator,
-                    state_clip=core.state_clip)
+                    state_clip=core.state_clip, latent_radius=core.latent_radius)
         state = {k: torch.from_numpy(t[k]) for k in ("feature_mean", "feature_std", "z_ref")}
         state["latent_bank"] = torch.from_numpy(t["latent_bank"]) if "latent_bank" in t else torch.zeros(0, core.latent_dim)
+        state["pose_force_range"] = torch.from_numpy(t["pose_force_range"]) if "pose_force_range" in t else torch.zeros(0)
         for name in FORCE_NETS:
             for i in range(len(sizes) - 1):
                 key = f"nets.{name}.out" if i == len(sizes) - 2 else f"nets.{name}.hidden.{i}"
                 state[f"{key}.weight"] = torch.from_numpy(t[f"{name}.{i}.weight"])
                 state[f"{key}.bias"] = torch.from_numpy(t[f"{name}.{i}.bias"])
-        model.latent_bank = state["latent_bank"]
+        model.latent_bank, model.pose_force_range = state["latent_bank"], state["pose_force_range"]
         model.load_state_dict(state)
         model.joint_groups = core.joint_groups
         return model

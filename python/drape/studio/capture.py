@@ -10,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-from .. import _core, procedural
+from .. import _core, motion_library, procedural
 from ..motion import write_bvh
 from .presets import CaptureSettings
 
@@ -33,13 +33,15 @@ def capture(out: str | os.PathLike, settings: CaptureSettings, motion: str = "sp
         raise _core.DrapeError(f"{character}: no such file")
     kind = "avatar" if _is_avatar(character) else "rig"
     out.mkdir(parents=True, exist_ok=True)
-    if motion in procedural.MOTIONS:
+    if motion in procedural.MOTIONS or motion in motion_library.LIBRARY:
         motion_path = out / f"{motion}.bvh"
-        write_bvh(motion_path, procedural.make(motion, fps=30.0))
+        make = procedural.make if motion in procedural.MOTIONS else motion_library.make
+        write_bvh(motion_path, make(motion, fps=30.0))
     else:
         motion_path = Path(motion)
         if not motion_path.exists():
-            raise _core.DrapeError(f"{motion}: neither a procedural motion ({', '.join(procedural.MOTIONS)}) nor a file")
+            raise _core.DrapeError(f"{motion}: neither a procedural motion ({', '.join(procedural.MOTIONS)}), "
+                                   f"nor one of the library's ({', '.join(motion_library.LIBRARY)}), nor a file")
     args = {"zip": str(ADDON_ZIP), "character": str(character), "kind": kind, "motion": str(motion_path),
             "settings": settings.to_dict(), "held_out": settings.held_out_cameras(), "out": str(out)}
     started = time.perf_counter()

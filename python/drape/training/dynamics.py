@@ -196,7 +196,11 @@ def train(data: TrainingData, curriculum: Curriculum = Curriculum(), progress=pr
                      f"loss {history[-1]:.4f} ({time.perf_counter() - started:.0f} s)")
     if skipped:
         progress(f"{skipped} batches skipped: their free rollouts left float range")
-    return model.round_weights_to_bfloat16(), history
+    model.round_weights_to_bfloat16()
+    if isinstance(model, LatentDynamics):  # the trained ranges of the pose force and the latent
+        model.fit_pose_force_range((s.features[: s.split], s.latents[: s.split]) for s in data.sequences)
+        model.fit_latent_radius(s.latents[: s.split] for s in data.sequences)
+    return model, history
 
 
 def fit_window(model, data: TrainingData, iterations: int = 2000, batch: int = 256, lr: float = 5e-4, seed: int = 0,

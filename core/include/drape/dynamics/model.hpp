@@ -4,6 +4,7 @@
 // [f_pose (standardized); z_{t-1}; v_{t-1}; |v_{t-1}|].
 #include <Eigen/Core>
 #include <array>
+#include <cmath>
 #include <limits>
 #include <map>
 #include <string>
@@ -37,6 +38,16 @@ inline constexpr std::array<const char*, 2> kIntegratorNames{"semi_implicit_eule
 Integrator integrator_from_name(const std::string& name);
 
 enum ForceKind { kPoseForce = 0, kStiffness = 1, kDamping = 2, kMass = 3 };
+
+// The pose force's soft limit: g where |g| <= a, else sign(g) (a + a tanh((|g| - a) / a)),
+// continuous with its slope at a and never past 2a. The PyTorch reference
+// (models/dynamics.py, limit_pose_force) computes the same.
+inline float limit_pose_force(float g, float a) {
+  const float m = g < 0 ? -g : g;
+  if (m <= a) return g;
+  const float limited = a + a * std::tanh((m - a) / a);
+  return g < 0 ? -limited : limited;
+}
 inline constexpr std::array<const char*, 4> kForceNetNames{"pose_force", "stiffness", "damping", "mass"};
 
 struct DynamicsModel {
@@ -53,6 +64,17 @@ struct DynamicsModel {
   // extrapolate to absurd forces. The integration itself always uses the true state.
   float state_clip = std::numeric_limits<float>::infinity();
   Integrator integrator = Integrator::kSemiImplicitEuler;
+  // Per dimension, the largest |g| the pose force reached on the training frames (empty: no
+  // limit, as in files from before it). Within it g is used as it is; beyond it g is limited
+  // softly, never past twice the range (limit_pose_force), so motion unlike any in training
+  // cannot push the latent with forces no training frame had.
+  Eigen::VectorXf pose_force_range;
+  // How far from z_ref the latent may go (infinity: anywhere, as in files from before it): a
+  // step that would take it farther is shortened along its direction from z_ref, and the
+  // velocity becomes the step actually taken. train-dynamics sets it to 1.25 times the farthest
+  // a training latent lies from z_ref, so no gain setting takes the latent where the decoder
+  // never saw one.
+  float latent_radius = std::numeric_limits<float>::infinity();
   Eigen::VectorXf z_ref;         // latent_dim
   MatrixRM latent_bank;          // N x latent_dim (N may be 0)
   // Group -> joint names of the skeleton the model was trained on (empty when unknown); motion
