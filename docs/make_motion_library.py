@@ -53,6 +53,7 @@ def main(mocap: str) -> None:
             cell = kind.replace("|", "\\|")  # a bare | would end the table's cell
             rows.append(f"| {cell} ({unit}) | {name} | {p[0]:.2f} | {p[1]:.2f} | {p[2]:.2f} |")
     frames = {name: len(f) for name, f in sets}
+    seconds = {n: len(motion_library.make(n).rotations) / 30.0 for n in motion_library.RIG_CLIPS}
     cmu_p = motion_library.percentiles(cmu)
     text = f"""# The motion library
 
@@ -61,8 +62,9 @@ Command: {COMMAND} (writes this page and its plot).
 The studio's motion library (`python/drape/motion_library.py`) is what the trained example's
 dynamics learn from besides Drape's three default motions: the animations that ship inside two
 of the shared rigs, played one after another and retargeted onto the character by the studio
-(`mannequiny_clips`: mannequiny's idle, run, fight and jump clips, 32 s; `cesium_walk`:
-CesiumMan's walk cycle, 24 s; read from ../shared/data/rigs, CC-BY 4.0, never copied here), and
+(`mannequiny_clips`: all ten of mannequiny's clips, idle, run, fight, jump and a dash out and
+back, {seconds['mannequiny_clips']:.0f} s; `cesium_walk`: CesiumMan's walk cycle, {seconds['cesium_walk']:.0f} s; read from
+../shared/data/rigs, CC-BY 4.0, never copied here), and
 eight medleys of about 20 s (`medley_00` … `medley_07`, each rebuilt exactly from its seed), drawn as sequences of stands,
 walks (0.6–1.6 m/s), runs (2.0–3.2 m/s), turns on the spot (90°–450°), marches and held poses,
 with transitions that are abrupt or gentle (0.15–0.8 s). Walks and runs steer back towards the

@@ -88,7 +88,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="a new (or empty) folder for the dataset")
     p.add_argument("--preset", default="default", help="tiny | default | full (default: default)")
     p.add_argument("--motion", default="spin_stop",
-                   help="a procedural motion (walk_turn_stop, circle_walk, spin_stop) or a BVH file")
+                   help="a procedural motion (walk_turn_stop, circle_walk, spin_stop), one of the motion "
+                        "library's (medley_00 ... medley_07, mannequiny_clips, cesium_walk; docs/motion-library.md) "
+                        "or a BVH file")
     p.add_argument("--character", default=None, help="an avatar file or any rigged glTF (default: Drape's own)")
     p.add_argument("--cameras", type=int, default=None, help="cameras in the ring (the frontal one comes on top)")
     p.add_argument("--resolution", type=int, default=None, help="image width and height in pixels")
@@ -264,7 +266,7 @@ def _evaluate_dynamics(args) -> int:
 
     if args.ablation_iterations < 0 or args.frames < 3:
         raise _core.DrapeError("--ablation-iterations must be 0 or more and --frames at least 3")
-    results, methods, data = ev.evaluate(args.model, args.captures, args.clips, frames=args.frames,
+    results, methods, data, mocap_data = ev.evaluate(args.model, args.captures, args.clips, frames=args.frames,
                                          train_fraction=args.train_fraction,
                                          ablation_iterations=args.ablation_iterations,
                                          mocap_captures=args.mocap_captures)
@@ -273,11 +275,18 @@ def _evaluate_dynamics(args) -> int:
     os.makedirs(os.path.join(out_dir, "images"), exist_ok=True)
     strip = os.path.join("images", stem + "-nearest-frames.png")
     nearest_frames_strip(methods, data, os.path.join(out_dir, strip))
+    mocap_strips = []
+    if mocap_data is not None:  # the mocap captures where the model gains most and least on z_ref
+        gains = [g["vs_static"] for g in results["mocap_goals"]]
+        for k in dict.fromkeys([int(np.argmax(gains)), int(np.argmin(gains))]):
+            name = ev._name(mocap_data.sequences[k].name)
+            mocap_strips.append((name, os.path.join("images", f"{stem}-nearest-frames-{name}.png")))
+            nearest_frames_strip(methods, data, os.path.join(out_dir, mocap_strips[-1][1]), mocap_data.sequences[k])
     with open(args.out, "w") as f:
-        f.write(markdown(results, command, strip))
+        f.write(markdown(results, command, strip, mocap_strips))
     with open(os.path.splitext(args.out)[0] + ".json", "w") as f:
         json.dump(results, f, indent=1)
-    print(f"wrote {args.out} and {os.path.join(out_dir, strip)}")
+    print(f"wrote {args.out} and its pictures in {os.path.join(out_dir, 'images')}")
     return 0
 
 

@@ -47,6 +47,9 @@ def make_example_model(path: os.PathLike | str, seed: int = 0, command: str = ""
 TRAINING_MOTIONS = ("spin_stop", "circle_walk", "walk_turn_stop", *motion_library.LIBRARY)
 # How the trained example's captures are made, and the CMU clips' for cross-driving (Makefile).
 CAPTURE_SETTINGS = dict(cameras=1, resolution=128, samples=16)
+# Mannequiny's dash goes 4 m out and back: its cameras stand farther away than 3.5 m, so that
+# none is inside the performance (the studio centres a performance on its mean position).
+CAPTURE_RING_RADIUS = {"mannequiny_clips": 6.0}
 
 
 def example_captures(workdir: os.PathLike | str, character: os.PathLike | str, progress=print) -> list:
@@ -58,13 +61,13 @@ def example_captures(workdir: os.PathLike | str, character: os.PathLike | str, p
     from .studio.capture import capture
     from .studio.presets import settings
 
-    chosen = settings("default", **CAPTURE_SETTINGS)
     folders = []
     for k, motion in enumerate(TRAINING_MOTIONS):
         folder = Path(workdir) / motion
         if not (folder / "meta.json").exists():
             shutil.rmtree(folder, ignore_errors=True)
             progress(f"capturing {motion} ({k + 1} of {len(TRAINING_MOTIONS)})")
+            chosen = settings("default", **CAPTURE_SETTINGS, ring_radius=CAPTURE_RING_RADIUS.get(motion))
             capture(folder, chosen, motion=motion, character=character, progress=lambda _: None)
         folders.append(folder)
     return folders

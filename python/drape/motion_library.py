@@ -151,18 +151,20 @@ def with_noise(motion: _core.Motion, seed: int, noise: dict, gestures: bool = Tr
 MEDLEYS = {f"medley_{k:02d}": k for k in range(8)}  # name -> seed
 
 # The animations that ship inside the shared rigs (../shared/data/rigs; not Drape's, never
-# copied here), played one after another on their own skeleton as (clip, times played): the
-# studio retargets them onto the character as it does any BVH. Mannequiny's dash is left out:
-# it carries the character 4 m, out of the studio's ring. Game clips are keyed by hand,
+# copied here), played one after another on their own skeleton: the studio retargets them onto
+# the character as it does any BVH. Mannequiny's dash carries the character 4 m, so it turns on
+# the spot (an idle, turned) and dashes back; the studio films that one from farther away
+# (example_model.CAPTURE_RING_RADIUS). Game clips are keyed by hand,
 # so capture noise (no gestures: they have their own) is added as for the medleys.
 SHARED_RIGS = Path(__file__).resolve().parents[3] / "shared" / "data" / "rigs"
-RIG_CLIPS = {
+RIG_CLIPS = {  # file, [(clip, times played, turn over it in radians)]
     "mannequiny_clips": ("mannequiny-0.3.0.glb", [
-        ("idle", 2), ("run", 8), ("idle", 1), ("idle_to_fight", 1), ("fight_idle", 2),
-        ("fight_punch", 3), ("fight_kick", 2), ("fight_idle", 1), ("air_jump_anticipation", 1), ("air_jump", 1),
-        ("air_land", 1), ("idle", 2), ("run", 6), ("air_jump_anticipation", 1), ("air_jump", 1), ("air_land", 1),
-        ("idle", 3)]),
-    "cesium_walk": ("cesium_man.glb", [("animation_0", 12)]),
+        ("idle", 2, 0.0), ("run", 8, 0.0), ("idle", 1, 0.0), ("dash", 1, 0.0), ("idle", 2, np.pi), ("dash", 1, 0.0),
+        ("idle", 2, np.pi), ("idle_to_fight", 1, 0.0), ("fight_idle", 2, 0.0), ("fight_punch", 3, 0.0),
+        ("fight_kick", 2, 0.0), ("fight_idle", 1, 0.0), ("air_jump_anticipation", 1, 0.0), ("air_jump", 1, 0.0),
+        ("air_land", 1, 0.0), ("idle", 2, 0.0), ("run", 6, 0.0), ("air_jump_anticipation", 1, 0.0),
+        ("air_jump", 1, 0.0), ("air_land", 1, 0.0), ("idle", 3, 0.0)]),
+    "cesium_walk": ("cesium_man.glb", [("animation_0", 12, 0.0)]),
 }
 BLEND_SECONDS = 0.2  # each clip eases in from where the one before it ended
 
@@ -187,28 +189,38 @@ def _slerp(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 
 def rig_medley(name: str, fps: float = FPS) -> _core.Motion:
-    """RIG_CLIPS[name] played in order on the rig's own skeleton, each clip easing in over
-    BLEND_SECONDS from the pose the one before it ended in, its ground path continuing from
-    where that one left the character."""
+    """RIG_CLIPS[name] played in order on the rig's own skeleton: each clip eases in over
+    BLEND_SECONDS from the pose the one before it ended in, and its ground path continues from
+    where that one left the character, turned by the turns so far (a clip's own turn is eased
+    in over its length)."""
     from .motion import read_rig_animations
     file, plan = RIG_CLIPS[name]
     path = SHARED_RIGS / file
     if not path.exists():
         raise _core.DrapeError(f"library motion '{name}' plays the animations of {path}, which is missing")
     _, clips = read_rig_animations(path, fps)
-    missing = sorted({clip for clip, _ in plan} - set(clips))
+    missing = sorted({clip for clip, _, _ in plan} - set(clips))
     if missing:
         raise _core.DrapeError(f"{path}: has no animation named {', '.join(missing)} (it has {', '.join(clips)})")
     rotations, translations = [], []
-    for clip, times in plan:
+    heading, ground = 0.0, None
+    for clip, times, turn in plan:
         m = clips[clip]
         rot, tr = np.array(m.rotations), np.array(m.translations)
         if len(rot) > 1 and np.allclose(rot[0], rot[-1], atol=1e-4):
             rot, tr = rot[:-1], tr[:-1]  # a loop's last frame repeats its first
-        rot, tr = np.concatenate([rot] * times), np.concatenate([tr] * times)
-        if rotations:
-            # The ground path continues; the pose eases in from the last one.
-            tr[:, 0, [0, 2]] += translations[-1][-1, 0, [0, 2]] - tr[0, 0, [0, 2]]
+        step = np.diff(tr[:, 0, [0, 2]], axis=0, prepend=tr[:1, 0, [0, 2]])  # no step across a repeat
+        rot, tr, step = (np.concatenate([a] * times) for a in (rot, tr, step))
+        h = heading + turn * procedural._smoothstep(np.arange(1, len(rot) + 1) / len(rot))
+        yaw = np.zeros((len(rot), 3))
+        yaw[:, 1] = h
+        rot[:, 0] = _core.quat_multiply(_core.quat_from_rotvec(yaw), rot[:, 0])  # the root is joint 0
+        turned = np.stack([np.cos(h) * step[:, 0] + np.sin(h) * step[:, 1],
+                           -np.sin(h) * step[:, 0] + np.cos(h) * step[:, 1]], axis=-1)
+        start = tr[0, 0, [0, 2]] if ground is None else ground
+        tr[:, 0, [0, 2]] = start + np.cumsum(turned, axis=0)
+        heading, ground = float(h[-1]), tr[-1, 0, [0, 2]]
+        if rotations:  # the pose eases in from the last one
             n = min(len(rot), max(1, int(round(BLEND_SECONDS * fps))))
             w = np.repeat(procedural._smoothstep(np.arange(1, n + 1) / n)[:, None], rot.shape[1], axis=1)
             last = np.broadcast_to(rotations[-1][-1], rot[:n].shape)

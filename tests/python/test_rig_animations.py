@@ -59,15 +59,23 @@ def oracle_positions(path, animation, t, doc=None):
     for ch in anim["channels"]:
         sampler = anim["samplers"][ch["sampler"]]
         interpolation = sampler.get("interpolation", "LINEAR")
-        assert interpolation in ("LINEAR", "STEP")
         times = _accessor(doc, binary, sampler["input"])[:, 0]
         values = _accessor(doc, binary, sampler["output"])
+        if interpolation == "CUBICSPLINE":  # (in-tangent, value, out-tangent) per key; tangents zero here
+            assert not values[0::3].any() and not values[2::3].any()
+            values = values[1::3]
         k = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 1))
         if k == len(times) - 1 or interpolation == "STEP":
             v = values[k]
         else:
             u = (t - times[k]) / (times[k + 1] - times[k])
-            v = _slerp(values[k], values[k + 1], u) if ch["target"]["path"] == "rotation" else (1 - u) * values[k] + u * values[k + 1]
+            rotation = ch["target"]["path"] == "rotation"
+            if interpolation == "CUBICSPLINE":  # Hermite with zero tangents: a smoothstep blend, normalized
+                u = 3 * u * u - 2 * u * u * u
+                v = (1 - u) * values[k] + u * values[k + 1]
+                v = v / np.linalg.norm(v) if rotation else v
+            else:
+                v = _slerp(values[k], values[k + 1], u) if rotation else (1 - u) * values[k] + u * values[k + 1]
         trs[ch["target"]["node"]][{"translation": "t", "rotation": "r", "scale": "s"}[ch["target"]["path"]]] = v
     parent = {c: i for i, n in enumerate(nodes) for c in n.get("children", [])}
     world = {}
@@ -152,6 +160,37 @@ def test_step_keys_hold_each_value_until_the_next(tmp_path):
 
 
 @needs_rigs
+def test_cubic_spline_keys_follow_their_hermite_curve(tmp_path):
+    """Each sampler of the run rewritten as a cubic spline with zero tangents (a buffer view of
+    in-tangent, value, out-tangent per key appended to the binary chunk)."""
+    doc, binary = _glb(MANNEQUINY)
+    binary = bytearray(binary)
+    anim = next(a for a in doc["animations"] if a["name"] == "run")
+    for sampler in anim["samplers"]:
+        values = _accessor(doc, bytes(binary), sampler["output"]).astype(np.float32)
+        spline = np.zeros((len(values), 3, values.shape[1]), np.float32)
+        spline[:, 1] = values
+        binary += b"\0" * (-len(binary) % 4)
+        doc["bufferViews"].append({"buffer": 0, "byteOffset": len(binary), "byteLength": spline.nbytes})
+        binary += spline.tobytes()
+        accessor = dict(doc["accessors"][sampler["output"]], bufferView=len(doc["bufferViews"]) - 1, byteOffset=0,
+                        count=3 * len(values))
+        accessor.pop("min", None), accessor.pop("max", None)
+        doc["accessors"].append(accessor)
+        sampler["output"], sampler["interpolation"] = len(doc["accessors"]) - 1, "CUBICSPLINE"
+    doc["buffers"][0]["byteLength"] = len(binary)
+    out = tmp_path / "spline.glb"
+    _write_glb(out, doc, bytes(binary))
+    rig, clips = read_rig_animations(out, fps=45.0)
+    _, positions = _core.posed_joints(rig, clips["run"])
+    start = min(_accessor(doc, bytes(binary), s["input"])[0, 0] for s in anim["samplers"])
+    for f in (1, 7, 13):
+        expected = oracle_positions(out, "run", start + f / 45.0, doc=doc)
+        for j, name in enumerate(rig.joint_names):
+            np.testing.assert_allclose(positions[f, j], expected[name], atol=1e-4, err_msg=f"{f} {name}")
+
+
+@needs_rigs
 @pytest.mark.parametrize("edit, message", [
     (lambda doc: doc["accessors"][doc["animations"][0]["samplers"][0]["input"]].update(
         count=doc["accessors"][doc["animations"][0]["samplers"][0]["input"]]["count"] - 1),
@@ -194,7 +233,12 @@ def test_the_rig_medleys_play_every_clip_in_order_with_capture_noise():
     assert m.joint_names == clips["idle"].joint_names
     file, plan = motion_library.RIG_CLIPS["mannequiny_clips"]
     looped = lambda c: len(clips[c].rotations) - (1 if np.allclose(clips[c].rotations[0], clips[c].rotations[-1], atol=1e-4) else 0)
-    assert len(m.rotations) == sum(looped(c) * n for c, n in plan)
+    assert len(m.rotations) == sum(looped(c) * n for c, n, _ in plan)
+    assert {c for c, _, _ in plan} == set(clips)  # all ten
+    ground = np.asarray(m.translations)[:, 0, [0, 2]]
+    assert np.linalg.norm(ground - ground[0], axis=1).max() > 3.5  # the dash went out
+    assert np.linalg.norm(ground[-1] - ground[0]) < 1.0  # and came back
+    assert np.abs(np.diff(ground, axis=0)).max() < 0.5  # no jump between clips
     assert np.isfinite(m.rotations).all() and np.allclose(np.linalg.norm(m.rotations, axis=-1), 1, atol=1e-5)
     # The same clip with the noise: the studio's captures see real capture's jerk.
     features = drape.pose_features(m, fps=30.0)

@@ -116,6 +116,9 @@ def test_the_evaluation_reports_every_section(capture, mocap_capture, tmp_path):
     from PIL import Image
     strip = Image.open(tmp_path / "images" / "eval-nearest-frames.png")
     assert strip.height > 7 * 64  # the truth and six methods, a frame high each
+    # And the mocap capture's own strip (the best and the worst capture: here the one).
+    assert Image.open(tmp_path / "images" / "eval-nearest-frames-mocap.png").size == strip.size
+    assert "![nearest training frames, mocap](images/eval-nearest-frames-mocap.png)" in text
 
 
 def test_the_ablations_step_as_their_names_say():

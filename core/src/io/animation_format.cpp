@@ -123,8 +123,8 @@ Channel read_channel(const tinygltf::Model& model, const tinygltf::Animation& an
                      std::to_string(out.times.size()) + " keys");
   for (float v : out.values)
     if (!std::isfinite(v)) fail(source, what + " holds a non-finite value");
-  if (out.path == Path::kRotation)
-    for (std::size_t k = 0; k < out.values.size(); k += 4)
+  if (out.path == Path::kRotation)  // the keyed rotations (a spline's tangents may well be zero)
+    for (std::size_t k = (per_key == 3 ? 4 : 0); k < out.values.size(); k += 4 * per_key)
       if (Eigen::Map<const Eigen::Vector4f>(out.values.data() + k).norm() < 1e-6)
         fail(source, what + " holds a zero rotation");
   return out;

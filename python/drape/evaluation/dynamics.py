@@ -89,8 +89,9 @@ def train_ablations(data, iterations: int, progress=print) -> list[Method]:
 
 
 def evaluate(model_path, captures, clips=(), frames: int = 20000, train_fraction: float = 0.7,
-             ablation_iterations: int = 300, mocap_captures=(), progress=print) -> tuple[dict, list, object]:
-    """(every figure of the report, the methods, the training data), the captures read once;
+             ablation_iterations: int = 300, mocap_captures=(), progress=print) -> tuple[dict, list, object, object]:
+    """(every figure of the report, the methods, the training data, the mocap captures' data or
+    None), the captures read once;
     `ablation_iterations` 0 leaves the ablations out; `mocap_captures` are captures of the
     character performing held-out mocap (cross-driving with the garment's truth)."""
     model = load(model_path)
@@ -107,7 +108,7 @@ def evaluate(model_path, captures, clips=(), frames: int = 20000, train_fraction
             "ablation_iterations": ablation_iterations, "methods": [m.label for m in methods],
             "held_out": held_out(methods, data), "stability": stability(methods, data, frames=frames),
             "cross_driving": cross_driving(methods, clips), "gains": gains(dyn, data),
-            **({} if mocap_data is None else mocap_results(methods, data, mocap_data))}, methods, data
+            **({} if mocap_data is None else mocap_results(methods, data, mocap_data))}, methods, data, mocap_data
 
 
 def mocap_results(methods, data, mocap_data) -> dict:

@@ -13,7 +13,8 @@ def _table(header, rows):
     return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header), *("| " + " | ".join(r) + " |" for r in rows)]
 
 
-def markdown(results: dict, command: str, strip: str | None = None) -> str:
+def markdown(results: dict, command: str, strip: str | None = None, mocap_strips=()) -> str:
+    """`mocap_strips`: (capture name, picture path) of the mocap captures' nearest-frame strips."""
     held = results["held_out"]
     captures = [_name(r["capture"]) for r in held]
     methods = results["methods"]
@@ -72,7 +73,7 @@ def markdown(results: dict, command: str, strip: str | None = None) -> str:
                       *("diverged" if r[m] is None else f"{r[m]['max_norm_z']:.1f} / {r[m]['jitter']:.3f}"
                         for m in methods)] for r in results["cross_driving"]])
     if "mocap" in results:
-        lines += _mocap(results, methods)
+        lines += _mocap(results, methods, mocap_strips)
     g = results["gains"]
     yes = lambda a, b: "yes" if b < a else "no"
     lines += ["", f"## Gains (paper §4.2), on {FULL}", ""]
@@ -86,7 +87,7 @@ def markdown(results: dict, command: str, strip: str | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _mocap(results: dict, methods: list) -> list:
+def _mocap(results: dict, methods: list, strips) -> list:
     rows, goals = results["mocap"], results["mocap_goals"]
     names = [_name(r["capture"]) for r in rows]
     pct = lambda x: "–" if x is None else f"{100 * x:+.0f} %"
@@ -117,4 +118,10 @@ def _mocap(results: dict, methods: list) -> list:
                     [[_name(g["capture"]), pct(g["vs_static"]), pct(g["vs_window"]), pct(g["vs_direct"]),
                       f"{g['max_norm_ratio']:.2f}", "–" if g["settling_ratio"] is None else f"{g['settling_ratio']:.2f}",
                       "yes" if g["met"] else "**no**"] for g in goals])
+    for name, picture in strips:
+        lines += ["", f"![nearest training frames, {name}]({picture})", "",
+                  f"{name}, the whole capture (top) and, for the latents each method rolled out from its first "
+                  "frame, the training frame whose latent is nearest."]
+    if strips:
+        lines += ["", "The two captures shown are those where the full model gains most and least on z_ref."]
     return lines
