@@ -1,8 +1,9 @@
 """The studio's motion library: Drape's procedural gait performed as real people move (varied
 speeds, cadences, runs, turns and stops, abrupt or gentle) with the small noise of real capture,
-so that the dynamics train on motion like what artists drive them with.
+and the animations that ship inside two shared rigs played in turn, so that the dynamics train
+on motion like what artists drive them with.
 
-Each medley is a seeded sequence of segments; `make(name)` rebuilds it exactly. The noise is
+Each medley is a seeded sequence of segments; `make(name)` rebuilds every motion exactly. The noise is
 white per joint and frame, its size per joint group fitted once so that the library's pose
 features match the CMU clips' (`fit_noise`, command in docs/motion-library.md): at 30 fps real
 capture's jerk is mostly that noise. The CMU clips themselves never train: they are the test set.
