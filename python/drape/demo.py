@@ -13,7 +13,7 @@ from .motion import read_bvh, write_bvh
 
 ROOT = Path(__file__).resolve().parents[2]
 UNTRAINED_MODEL = ROOT / "examples" / "drape-example.glb"
-TRAINED_MODEL = ROOT / "examples" / "drape-trained.glb"  # made by `make demo` (example-model --trained)
+TRAINED_MODEL = ROOT / "examples" / "drape-trained.glb"  # committed; `make example-trained` remakes it
 AVATAR = ROOT / "examples" / "drape-avatar.glb"  # committed; `make example-avatar` remakes it
 ADDON_ZIP = ROOT / "build" / "drape-blender.zip"
 
