@@ -137,6 +137,8 @@ void bind_dynamics(py::module_& m) {
       .def_property_readonly("integrator", [](const DynamicsEngine& e) { return kIntegratorNames[int(e.model().integrator)]; })
       .def_property_readonly("state_clip", [](const DynamicsEngine& e) { return e.model().state_clip; })
       .def_property_readonly("latent_radius", [](const DynamicsEngine& e) { return e.model().latent_radius; })
+      .def_property_readonly("limits_pose_force", [](const DynamicsEngine& e) { return e.model().pose_force_range.size() > 0; },
+                             "whether the file holds the pose force's trained range (limit_pose_force)")
       .def_property_readonly("bf16_weights", &DynamicsEngine::bf16_weights,
                              "True when every weight is a bfloat16 value: the rollout streams 2 bytes per weight")
       .def_property_readonly("step_weight_bytes", &DynamicsEngine::step_weight_bytes,

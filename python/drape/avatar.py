@@ -199,7 +199,7 @@ class AvatarModel:
                       "limits           " + ", ".join([
                           f"latent within {d.core.latent_radius:.3g} of z_ref" if d.core.latent_radius < float("inf")
                           else "latent unlimited",
-                          "pose force limited past its trained range" if "pose_force_range" in d.core.tensors()
+                          "pose force limited past its trained range" if d.core.limits_pose_force
                           else "pose force unlimited"]),
                       f"weights          " + ("bfloat16 values" if d.core.bf16_weights else
                                                "float32, used to 16 significant bits (two bfloat16 parts)")

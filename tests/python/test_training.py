@@ -65,7 +65,7 @@ def test_training_exports_a_trained_model_with_its_latent_space(capture, tmp_pat
     # The trained ranges: the pose force's per dimension, and the latent's radius about z_ref,
     # 1.25 times the farthest training latent (the first 70 % of the capture trains).
     dyn = model.dynamics.core
-    assert (dyn.tensors()["pose_force_range"] > 0).all()
+    assert dyn.limits_pose_force and (dyn.tensors()["pose_force_range"] > 0).all()
     data = training.load_training_data([capture], space=drape._core.read_avatar(str(out)).latents)
     s = data.sequences[0]
     farthest = np.linalg.norm(s.latents[: s.split] - dyn.tensors()["z_ref"], axis=1).max()

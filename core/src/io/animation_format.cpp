@@ -175,9 +175,10 @@ std::vector<RigAnimation> read_animations(const tinygltf::Model& model, const Ri
     rotations.reserve(std::size_t(frames) * joints.size());
     positions.reserve(std::size_t(frames) * joints.size());
     std::vector<Eigen::Matrix4d> global(static_cast<std::size_t>(N), Eigen::Matrix4d::Identity());
+    std::vector<Trs> trs;
     for (long f = 0; f < frames; ++f) {
       const double t = start + double(f) / fps;
-      std::vector<Trs> trs = rest_trs;
+      trs = rest_trs;  // the nodes' own poses, then the channels' values over them
       for (const Channel& c : channels) {
         const Eigen::VectorXd v = c.at(t);
         Trs& x = trs[std::size_t(c.node)];
