@@ -12,7 +12,7 @@ TRAINED := examples/drape-trained.glb
 AVATAR := examples/drape-avatar.glb
 APT_PACKAGES := g++ cmake make python3-dev python3-venv libeigen3-dev pybind11-dev libtinygltf-dev nlohmann-json3-dev libopenimageio-dev pkg-config \
                 libgtest-dev libgmock-dev libbenchmark-dev libopenblas-dev libembree-dev blender python3-numpy xvfb xauth \
-                qemu-user g++-aarch64-linux-gnu
+                qemu-user g++-aarch64-linux-gnu nodejs
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 ADDON_ZIP := $(BUILD)/drape-blender.zip
@@ -42,7 +42,7 @@ $(VENV)/.stamp: requirements.txt
 
 # The `drape` command in the environment (what pip would make of pyproject's [project.scripts]).
 $(VENV)/bin/drape: $(VENV)/.stamp
-	printf '#!%s\nimport sys\nfrom drape.cli import main\nsys.exit(main())\n' "$(CURDIR)/$(VPY)" > $@
+	printf '#!%s\nimport sys\nfrom drape.cli import main\nif __name__ == "__main__":\n    sys.exit(main())\n' "$(CURDIR)/$(VPY)" > $@
 	chmod +x $@
 
 build: deps

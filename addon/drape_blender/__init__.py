@@ -13,9 +13,9 @@ bl_info = {
     "category": "Animation",
 }
 
-from . import avatar_layer, operators, panel, properties, render_operators, viewport  # noqa: E402 (bl_info first)
+from . import avatar_layer, farm_operators, operators, panel, properties, render_operators, viewport  # noqa: E402
 
-_modules = (properties, operators, render_operators, avatar_layer, viewport, panel)
+_modules = (properties, operators, render_operators, farm_operators, avatar_layer, viewport, panel)
 
 
 def register():

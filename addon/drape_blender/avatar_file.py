@@ -11,7 +11,7 @@ import tempfile
 
 import bpy
 
-from .core import DrapeError, avatar as drape_avatar
+from .core import DrapeError, atomic, avatar as drape_avatar
 
 _models = {}  # where the file is -> (its modification time, or its packed block and size; AvatarModel)
 
@@ -41,10 +41,8 @@ def _packed_copy(image) -> str:
     os.makedirs(folder, exist_ok=True)
     path = os.path.join(folder, hashlib.sha256(data).hexdigest()[:32] + ".glb")
     if not os.path.exists(path):
-        partial = f"{path}.{os.getpid()}.part"
-        with open(partial, "wb") as f:
-            f.write(data)
-        os.replace(partial, path)
+        with atomic.replacing(path) as partial:
+            partial.write_bytes(data)
     return path
 
 

@@ -90,6 +90,12 @@ def draw_rendering(layout, scene):
         wrapped_label(box, failure, "ERROR")
 
 
+def draw_farm(layout):
+    box = layout.box()
+    box.label(text="Farm")
+    box.operator("drape.write_flamenco_job_type", icon="NETWORK_DRIVE")
+
+
 class DRAPE_PT_sidebar(bpy.types.Panel):
     bl_label = "Drape Avatar"
     bl_space_type = "VIEW_3D"
@@ -108,6 +114,7 @@ class DRAPE_PT_sidebar(bpy.types.Panel):
         else:
             draw_avatar(self.layout, avatar)
             draw_rendering(self.layout, context.scene)
+            draw_farm(self.layout)
 
 
 class DRAPE_PT_object(bpy.types.Panel):

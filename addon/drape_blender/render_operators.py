@@ -7,7 +7,7 @@ import bpy
 from bpy.props import IntProperty, StringProperty
 
 from . import avatar_layer, render_setup
-from .core import DrapeError
+from .core import DrapeError, atomic
 
 _EXPECTED = (DrapeError, OSError, ValueError, RuntimeError)
 
@@ -54,9 +54,8 @@ class DRAPE_OT_render_frame(bpy.types.Operator):
             bpy.ops.render.render()
             if avatar_layer.failures:  # the frame rendered without its avatars: write nothing
                 raise DrapeError(avatar_layer.failures[-1])
-            partial = path + ".partial" + os.path.splitext(path)[1]
-            bpy.data.images["Render Result"].save_render(partial, scene=scene)
-            os.replace(partial, path)
+            with atomic.replacing(path) as partial:
+                bpy.data.images["Render Result"].save_render(str(partial), scene=scene)
         except _EXPECTED as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}

@@ -1,4 +1,4 @@
-"""python3 -m drape: rollout (or bake), info, demo, capture, benchmarks, the example model."""
+"""python3 -m drape: rollout (or bake), render, batch, info, demo, capture, benchmarks, the example model."""
 from __future__ import annotations
 
 import argparse
@@ -66,6 +66,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--groups", default=None, help="joint groups of the motion for retargeting (default: auto)")
     p.add_argument("--threads", type=int, default=0, help="threads (default: all)")
     _add_gains(p)
+
+    from .farm.command import add_parser as add_batch_parser
+    add_batch_parser(sub)
 
     p = sub.add_parser("info", help="describe an avatar file, or (--system) this machine's kernel paths")
     p.add_argument("model", nargs="?")
@@ -343,6 +346,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"\nwrote {result['frames']} frames to {result['out']}" +
                   (f" and {args.animation}" if args.animation else "") + status)
             return 0
+        if args.command == "batch":
+            from .farm.command import batch_command
+            return batch_command(args)
         if args.command == "info":
             if args.system:
                 print(describe_system())

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _core
+from .atomic import replacing
 from .avatar import AvatarModel
 from .motion import in_joint_order, joint_groups, read_bvh
 from .rendering import write_image
@@ -121,25 +122,28 @@ def latents_for(avatar: AvatarModel, motion: _core.Motion, path: str | None, **g
 
 
 def render_motion(avatar: AvatarModel, motion: _core.Motion, z: np.ndarray, views: list, out: Path, fmt: str = "png",
-                  samples: int = 1, threads: int = 0, progress=print) -> list:
-    """Renders every frame to out/frame_NNNN.png (or .exr), `samples` x `samples` rays per
-    pixel (scene_layer.render_layer); returns the paths."""
+                  samples: int = 1, threads: int = 0, frames: range | None = None, progress=print) -> list:
+    """Renders the frames (default: every one) to out/frame_NNNN.png (or .exr), each file
+    written whole or not at all, `samples` x `samples` rays per pixel
+    (scene_layer.render_layer); z and views are indexed by frame. Returns the paths."""
     gaussians = avatar.require_gaussians()
+    frames = range(motion.frames) if frames is None else frames
     out.mkdir(parents=True, exist_ok=True)
     paths, started = [], time.perf_counter()
-    for first in range(0, motion.frames, FRAMES_PER_CALL):
-        count = min(FRAMES_PER_CALL, motion.frames - first)
+    for first in range(frames.start, frames.stop, FRAMES_PER_CALL):
+        count = min(FRAMES_PER_CALL, frames.stop - first)
         g = gaussians.posed(motion, z, threads=threads, first=first, count=count)
         for k in range(count):
             f = first + k
             frame = {name: g[name][k] for name in ("means", "rotations", "scales", "opacities", "sh")}
             image = render_layer(frame, views[f], samples=samples, threads=threads)
             path = out / f"frame_{f:04d}.{fmt}"
-            write_image(path, image)
+            with replacing(path) as partial:
+                write_image(partial, image)
             paths.append(path)
-        done = first + count
-        eta = (time.perf_counter() - started) / done * (motion.frames - done)
-        progress(f"frame {done}/{motion.frames}, ETA {eta:.0f} s")
+        done = first + count - frames.start
+        eta = (time.perf_counter() - started) / done * (len(frames) - done)
+        progress(f"frame {done}/{len(frames)}, ETA {eta:.0f} s")
     return paths
 
 
@@ -163,21 +167,20 @@ def write_animation(frames: list, path: str, fps: float, trained: bool, backgrou
             ImageDraw.Draw(canvas).text((6, 6), "UNTRAINED avatar", fill=(230, 80, 60, 255))
         images.append(canvas.convert("RGB"))
     if ext == ".gif":
-        tmp = f"{path}.tmp.gif"
-        images[0].save(tmp, save_all=True, append_images=images[1:], duration=int(round(1000 / fps)), loop=0)
-        os.replace(tmp, path)
+        with replacing(path) as partial:
+            images[0].save(partial, save_all=True, append_images=images[1:], duration=int(round(1000 / fps)), loop=0)
         return
     workdir = Path(path).with_suffix(".frames")
     workdir.mkdir(exist_ok=True)
     for i, im in enumerate(images):
         im.save(workdir / f"{i:05d}.png")
-    tmp = f"{path}.tmp.mp4"
-    r = subprocess.run(["ffmpeg", "-y", "-loglevel", "error", "-framerate", f"{fps:g}", "-i", str(workdir / "%05d.png"),
-                        "-pix_fmt", "yuv420p", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", tmp], capture_output=True, text=True)
-    shutil.rmtree(workdir, ignore_errors=True)
-    if r.returncode != 0:
-        raise _core.DrapeError(f"ffmpeg failed: {r.stderr.strip()[-300:]}")
-    os.replace(tmp, path)
+    with replacing(path) as partial:
+        r = subprocess.run(["ffmpeg", "-y", "-loglevel", "error", "-framerate", f"{fps:g}", "-i",
+                            str(workdir / "%05d.png"), "-pix_fmt", "yuv420p", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+                            str(partial)], capture_output=True, text=True)
+        shutil.rmtree(workdir, ignore_errors=True)
+        if r.returncode != 0:
+            raise _core.DrapeError(f"ffmpeg failed: {r.stderr.strip()[-300:]}")
 
 
 def render_command(args, progress=print) -> dict:

@@ -67,4 +67,15 @@ avatar, image = avatar_and_file()
 absolute = image.filepath
 bpy.ops.file.make_paths_relative()
 result["made_relative"] = [absolute.startswith("//"), image.filepath]
+
+# The Flamenco job type, written into a Manager's scripts folder by the operator (and refused
+# for a folder that does not exist).
+scripts = os.path.join(root, "flamenco-scripts")
+os.makedirs(scripts)
+bpy.ops.drape.write_flamenco_job_type(directory=scripts)
+result["flamenco_job_type"] = sorted(os.listdir(scripts))
+result["flamenco_job_type_same"] = open(os.path.join(scripts, "drape_batch.js")).read() == \
+    open(addon.core.flamenco.JOB_TYPE_SCRIPT).read()
+result["flamenco_missing_folder"] = session.operator_error(
+    lambda: bpy.ops.drape.write_flamenco_job_type(directory=os.path.join(root, "nowhere")))
 session.report(result)

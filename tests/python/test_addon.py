@@ -128,6 +128,8 @@ def test_the_avatar_file_is_relative_packable_and_survives_a_project_move(host, 
     assert result["moved_bake_keys"] > 100 and result["packed_bake_keys"] == result["moved_bake_keys"]
     assert result["packed_by_pack_all"] and result["unpacked_written"]
     assert result["made_relative"] == [False, "//avatars/hero.glb"]
+    assert result["flamenco_job_type"] == ["drape_batch.js"] and result["flamenco_job_type_same"]
+    assert "no such folder" in result["flamenco_missing_folder"], result["flamenco_missing_folder"]
 
 
 @pytest.mark.parametrize("host", HOSTS)
@@ -292,3 +294,32 @@ def test_the_bake_benchmark_runs_and_extrapolates_keyframe_insert(addon_zip, exa
     assert result["keyframe_insert_bake"]["keyframe_insert_timed_on_frames"] == 100
     assert result["keyframe_insert_bake"]["stages_s"]["write_keys"] > result["drape_bake"]["stages_s"]["write_keys"]
     assert result["blend_file"]["bake_MB_per_1k_frames"]["uncompressed"] > 0
+
+
+def test_a_batch_of_saved_shots_bakes_and_renders_through_blender(addon_zip, tmp_path):
+    """drape batch with .blend shots: the bake by the add-on saved as a copy, render chunks by
+    its render_frame, in Debian's Blender with the add-on in its profile; a shot with no camera
+    fails alone, with Blender's reason."""
+    if shutil.which("blender") is None:
+        pytest.skip("Debian's blender is installed by make")
+    made = {}
+    for name, camera in (("shot", True), ("plain", False)):
+        made = run_in_blender("blender-3.4", "make_shot.py", {"zip": addon_zip, "example": str(AVATAR), "clip": str(MOCAP[0]),
+                                                              "shot": str(tmp_path / f"{name}.blend"), "camera": camera},
+                              tmp_path)
+    listing = tmp_path / "shots.toml"
+    listing.write_text('chunk = 2\n[[shots]]\nname = "sh010"\nblend = "shot.blend"\nframes = [1, 4]\nseeds = [1]\n'
+                       '[[shots]]\nname = "nocam"\nblend = "plain.blend"\nframes = [1, 2]\n')
+    r = subprocess.run([sys.executable, "-m", "drape", "batch", str(listing), "--workers", "1", "--retries", "1"],
+                       capture_output=True, text=True, timeout=900, cwd=ROOT, env=profile_env(tmp_path / "profile"))
+    assert r.returncode == 1, (r.stdout + r.stderr)[-3000:]
+    assert "drape: error: render:nocam:rest:1-2: Blender failed (exit code 1): Cannot render, no camera" in r.stderr, \
+        r.stderr[-3000:]
+    assert "4 tasks done" in r.stdout and "1 failed, 1 retried" in r.stdout, r.stdout
+    out = tmp_path / "shots-out" / "sh010" / "seed1"
+    frames = [_png(out / "frames" / f"frame_{f:04d}.png") for f in range(1, 5)]
+    assert all(f.shape == (48, 48, 4) and (f[..., :3].max(axis=2) > 0.2).sum() > 30 for f in frames)
+    assert not np.array_equal(frames[0], frames[3])
+    baked = run_in_blender("blender-3.4", "read_shot.py", {"shot": str(out / "baked.blend"), "avatar": made["avatar"]},
+                           tmp_path)
+    assert baked == {"curves": 128, "keys": 4}

@@ -1,0 +1,62 @@
+"""The tasks of a .blend shot, run by Blender with the add-on (blender_script.py inside it): the
+bake saves baked.blend beside a baked.json that carries its fingerprint; render tasks open
+baked.blend and render their frames. The Blender command is the shot list's `blender` (default
+`blender -b`) and the add-on module its `blender_addon`."""
+from __future__ import annotations
+
+import json
+import shlex
+import subprocess
+from pathlib import Path
+
+from .. import _core
+from ..atomic import replacing
+from .plan import Plan, Task, fingerprint
+
+SCRIPT = Path(__file__).with_name("blender_script.py")
+
+
+def run(plan: Plan, task: Task) -> None:
+    from .tasks import marker, outputs
+
+    shot, folder = task.shot, plan.folder(task)
+    folder.mkdir(parents=True, exist_ok=True)
+    baked = folder / "baked.blend"
+    common = {"kind": task.kind, "avatar_object": shot.avatar_object}
+    if task.kind == "bake":
+        with replacing(baked) as partial:
+            _blender(plan, shot.blend, {**common, "frames": list(task.frames), "init": task.variant.init,
+                                        "save": str(partial), **shot.gains})
+        with replacing(baked.with_suffix(".json")) as partial:
+            partial.write_text(json.dumps({"fingerprint": fingerprint(task)}))
+        return
+    bake = plan.task(task.after[0])
+    from .tasks import is_done
+    if not is_done(plan, bake):
+        raise _core.DrapeError(f"its bake {bake.id} has not finished ({baked} is missing or stale)")
+    frames = outputs(plan, task)[:-1]
+    frames[0].parent.mkdir(parents=True, exist_ok=True)
+    _blender(plan, baked, {**common, "format": shot.format,
+                           "frames": [[f, str(p)] for f, p in zip(range(task.frames[0], task.frames[1] + 1), frames)]})
+    with replacing(marker(plan, task)) as partial:
+        partial.write_text(json.dumps({"fingerprint": fingerprint(task), "frames": [p.name for p in frames]}))
+
+
+def _blender(plan: Plan, blend: Path, args: dict) -> None:
+    listing = plan.listing
+    command = [*shlex.split(listing.blender), str(blend), "--addons", listing.blender_addon, "--python-exit-code", "1",
+               "--python", str(SCRIPT), "--", json.dumps(args)]
+    r = subprocess.run(command, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise _core.DrapeError(f"Blender failed (exit code {r.returncode}): {_reason(r.stdout + r.stderr)}")
+
+
+def _reason(log: str) -> str:
+    """The line of Blender's log that says why a script failed: the error its exception raised."""
+    raised = [line for line in log.splitlines() if line.startswith("RuntimeError: ")]
+    if not raised:
+        return log.strip()[-300:] or "no output"
+    reason = raised[-1][len("RuntimeError: "):]
+    while reason.startswith("Error: "):  # each operator layer adds one
+        reason = reason[len("Error: "):]
+    return reason.strip()

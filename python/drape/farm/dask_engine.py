@@ -1,0 +1,128 @@
+"""Runs a plan on Dask distributed: a scheduler given by address, or a local cluster of worker
+processes. Bakes go out first; a shot's render chunks are submitted as soon as its bake is done.
+A task that fails is tried again, on another worker when there is one, up to `retries` times;
+a worker that dies mid-task is replaced by Dask and its task run again elsewhere. Every worker
+must see the shot list and its out folder at the same paths (a farm's shared storage)."""
+from __future__ import annotations
+
+import functools
+import os
+import time
+from pathlib import Path
+
+from .. import _core
+from .plan import Plan, make_plan
+from .shots import load
+
+
+@functools.lru_cache(maxsize=8)
+def _worker_plan(path: str, mtime_ns: int) -> Plan:
+    return make_plan(load(path))
+
+
+def execute(shots_path: str, task_id: str, threads: int) -> dict:
+    """What a worker runs: the task by id from the shot list as the worker reads it. Failures
+    come back as values, so the driver knows which worker failed."""
+    from distributed import get_worker
+
+    from . import tasks
+    worker = get_worker().address
+    try:
+        plan = _worker_plan(shots_path, Path(shots_path).stat().st_mtime_ns)
+        return {**tasks.run(plan, plan.task(task_id), threads), "worker": worker}
+    except (_core.DrapeError, OSError) as e:
+        return {"id": task_id, "status": "failed", "error": str(e), "worker": worker}
+
+
+def run(plan: Plan, scheduler: str | None = None, workers: int = 2, retries: int = 2, progress=print) -> dict:
+    """Runs every task of the plan; returns {"done", "skipped", "failed": {id: message},
+    "failed_on": {id: [worker of each try]}, "retried", "seconds", "tasks": [results]}."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        # Each task's core threads: the cores shared out among the local workers.
+        threads = max(1, (os.cpu_count() or 1) // workers)
+    else:
+        cluster, threads = None, 0  # a farm machine's worker uses all its cores
+    try:
+        with Client(cluster or scheduler) as client:
+            return _Batch(plan, client, threads, retries, progress).run()
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+class _Batch:
+    """The driver's state: which tasks wait for which, how often each was tried and where."""
+
+    def __init__(self, plan: Plan, client, threads: int, retries: int, progress):
+        self.plan, self.client, self.threads, self.retries, self.progress = plan, client, threads, retries, progress
+        self.waiting = {t.id: set(t.after) for t in plan.tasks}
+        self.attempts, self.failed_on, self.running = {}, {}, set()
+        self.summary = {"done": 0, "skipped": 0, "failed": {}, "failed_on": {}, "retried": 0, "tasks": []}
+        self.finished, self.started = 0, time.perf_counter()
+
+    def run(self) -> dict:
+        from distributed import wait
+
+        for task_id, deps in list(self.waiting.items()):
+            if not deps:
+                self.submit(task_id)
+        while self.running:
+            done, _ = wait(list(self.running), return_when="FIRST_COMPLETED")
+            for future in done:
+                self.running.discard(future)
+                try:
+                    result = future.result()
+                except Exception as e:  # the worker died every time Dask tried (KilledWorker), or Dask failed
+                    result = {"id": future.key.rsplit("#", 1)[0], "status": "failed",
+                              "error": f"{type(e).__name__}: {e}", "worker": None}
+                future.release()  # its result is read: nothing to recompute if its worker dies later
+                self.handle(result)
+        self.summary["seconds"] = round(time.perf_counter() - self.started, 3)
+        return self.summary
+
+    def submit(self, task_id: str) -> None:
+        self.attempts[task_id] = self.attempts.get(task_id, 0) + 1
+        everyone = list(self.client.scheduler_info()["workers"])
+        others = [w for w in everyone if w not in self.failed_on.get(task_id, ())]
+        placement = {"workers": others} if others else {}  # every worker failed it: any will do
+        self.running.add(self.client.submit(execute, str(self.plan.listing.path), task_id, self.threads,
+                                            key=f"{task_id}#{self.attempts[task_id]}", pure=False, **placement))
+
+    def handle(self, result: dict) -> None:
+        task_id, summary = result["id"], self.summary
+        if result["status"] == "failed":
+            self.failed_on.setdefault(task_id, []).append(result["worker"])
+        if result["status"] == "failed" and self.attempts[task_id] <= self.retries:
+            summary["retried"] += 1
+            self.progress(f"retrying {task_id} ({result['error']})")
+            self.submit(task_id)
+            return
+        self.finished += 1
+        self.waiting.pop(task_id, None)
+        summary["tasks"].append(result)
+        if result["status"] == "failed":
+            summary["failed"][task_id] = result["error"]
+            summary["failed_on"][task_id] = self.failed_on[task_id]
+            for later in [t.id for t in self.plan.tasks if task_id in t.after]:  # a failed bake's renders
+                self.waiting.pop(later, None)
+                summary["failed"][later] = f"not run: {task_id} failed"
+                self.finished += 1
+        else:
+            summary[result["status"]] += 1
+            for later, deps in list(self.waiting.items()):
+                if task_id in deps:
+                    deps.discard(task_id)
+                    if not deps:
+                        self.submit(later)
+        total = len(self.plan.tasks)
+        eta = (time.perf_counter() - self.started) / self.finished * (total - self.finished)
+        self.progress(f"{_bar(self.finished, total)} {self.finished}/{total} tasks ({summary['skipped']} skipped, "
+                      f"{len(summary['failed'])} failed), ETA {eta:.0f} s  {task_id}: {result['status']}")
+
+
+def _bar(done: int, total: int, width: int = 20) -> str:
+    filled = int(width * done / max(1, total))
+    return "[" + "#" * filled + "-" * (width - filled) + "]"

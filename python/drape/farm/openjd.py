@@ -1,0 +1,58 @@
+"""Open Job Description job templates for a plan (jobtemplate-2023-09; `openjd run` from
+openjd-cli runs them, AWS Deadline Cloud and other OpenJD farms take them). One job per shot
+list; per shot a bake step (a task per variant) and a render step (a task per chunk of frames)
+that depends on it. Every task runs `python -m drape batch SHOTS --task ID`, so the farm does
+exactly what `drape batch` does."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from .plan import Plan
+
+SPEC = "jobtemplate-2023-09"
+
+
+def job_template(plan: Plan) -> dict:
+    listing = plan.listing
+    steps = []
+    for shot in listing.shots:
+        for kind in ("bake", "render"):
+            ids = [t.id for t in plan.tasks if t.shot.name == shot.name and t.kind == kind]
+            if not ids:
+                continue
+            step = {"name": f"{kind}-{shot.name}",
+                    "parameterSpace": {"taskParameterDefinitions": [{"name": "Task", "type": "STRING", "range": ids}]},
+                    "script": {"actions": {"onRun": {
+                        "command": "{{Param.Python}}",
+                        "args": ["-m", "drape", "batch", "{{Param.Shots}}", "--task", "{{Task.Param.Task}}"]}}}}
+            if kind == "render":
+                step["dependencies"] = [{"dependsOn": f"bake-{shot.name}"}]
+            steps.append(step)
+    return {
+        "specificationVersion": SPEC,
+        "name": f"Drape batch {listing.path.name}",
+        "description": f"Bakes and renders the shots of {listing.path} into {listing.out} (python -m drape batch)",
+        "parameterDefinitions": [
+            {"name": "Shots", "type": "PATH", "objectType": "FILE", "dataFlow": "IN",
+             "description": "the shot list (TOML or JSON)"},
+            {"name": "Python", "type": "STRING", "default": "python3",
+             "description": "a Python that can import drape (the .venv's)"},
+        ],
+        "steps": steps,
+    }
+
+
+def write(plan: Plan, folder, python: str | None = None) -> tuple[Path, Path]:
+    """Writes FOLDER/<stem>.job.json, the template, and FOLDER/<stem>.params.json, its job
+    parameters here (this shot list, this Python), as `openjd run -p file://...` reads them;
+    returns both paths. (A template's default path may not leave the template's folder, so the
+    shot list is a parameter.)"""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    stem = plan.listing.path.stem
+    template, params = folder / f"{stem}.job.json", folder / f"{stem}.params.json"
+    template.write_text(json.dumps(job_template(plan), indent=1) + "\n")
+    params.write_text(json.dumps({"Shots": str(plan.listing.path), "Python": python or sys.executable}, indent=1) + "\n")
+    return template, params

@@ -1,0 +1,149 @@
+"""The task graph of a shot list: per shot and variant one bake (sequential in time, so one
+task that saves its state as it goes), then render tasks of `chunk` frames each that wait for
+their bake. Task ids and output paths follow from the shot list alone, so every engine and
+every rerun names the same task and the same files."""
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from .. import _core
+from .shots import Shot, ShotList, Variant
+
+
+@dataclass(frozen=True)
+class Task:
+    id: str                      # bake:SHOT:VARIANT or render:SHOT:VARIANT:FIRST-LAST
+    kind: str                    # "bake" | "render"
+    shot: Shot
+    variant: Variant
+    frames: tuple[int, int]      # first and last frame, inclusive
+    after: tuple[str, ...] = ()  # ids of the tasks it waits for
+
+
+@dataclass
+class Plan:
+    listing: ShotList
+    tasks: list[Task]
+    errors: dict[str, str]   # shot label -> why it has no tasks (the shot list's and the plan's)
+
+    def folder(self, task: Task) -> Path:
+        return self.listing.out / task.shot.name / task.variant.name
+
+    def task(self, task_id: str) -> Task:
+        for t in self.tasks:
+            if t.id == task_id:
+                return t
+        known = ", ".join(t.id for t in self.tasks[:3])
+        raise _core.DrapeError(f"{self.listing.path}: no task '{task_id}' in its plan (tasks look like {known}, ...)")
+
+    def to_json(self) -> dict:
+        return {"shots": str(self.listing.path), "out": str(self.listing.out),
+                "tasks": [{"id": t.id, "kind": t.kind, "shot": t.shot.name, "variant": t.variant.name,
+                           "frames": list(t.frames), "after": list(t.after)} for t in self.tasks],
+                "errors": self.errors}
+
+
+@functools.lru_cache(maxsize=16)
+def load_avatar(path: str):
+    from ..avatar import load
+    return load(path)
+
+
+@functools.lru_cache(maxsize=64)
+def shot_motion(shot: Shot):
+    """The shot's motion on its avatar's rig at the model's rate (what is baked and rendered)."""
+    from ..motion import read_bvh
+    from ..render_avatar import motion_on_rig
+    avatar = load_avatar(str(shot.avatar))
+    return motion_on_rig(read_bvh(str(shot.motion)), avatar.rig, avatar.require_dynamics().frame_rate, shot.groups)
+
+
+def make_plan(listing: ShotList) -> Plan:
+    """Every valid shot's tasks; a shot whose files cannot be read or whose frames do not fit its
+    motion gets an error instead."""
+    tasks, errors = [], dict(listing.errors)
+    for shot in listing.shots:
+        try:
+            frames = _frames(shot)
+        except (_core.DrapeError, OSError) as e:
+            errors[shot.name] = str(e)
+            continue
+        for variant in shot.variants:
+            bake = Task(f"bake:{shot.name}:{variant.name}", "bake", shot, variant, frames)
+            tasks.append(bake)
+            if shot.render:
+                for first in range(frames[0], frames[1] + 1, listing.chunk):
+                    last = min(first + listing.chunk - 1, frames[1])
+                    tasks.append(Task(f"render:{shot.name}:{variant.name}:{first}-{last}", "render", shot, variant,
+                                      (first, last), (bake.id,)))
+    return Plan(listing, tasks, errors)
+
+
+def _frames(shot: Shot) -> tuple[int, int]:
+    if shot.blend is not None:
+        return shot.frames
+    avatar = load_avatar(str(shot.avatar))
+    if shot.render and avatar.gaussian_model is None:
+        raise _core.DrapeError(f"{shot.avatar}: the avatar holds no decoder, so it cannot be rendered; "
+                               "set render = false to bake only")
+    count = shot_motion(shot).frames
+    first, last = shot.frames or (0, count - 1)
+    if last >= count:
+        raise _core.DrapeError(f"frames {first}-{last}: the motion has {count} frames at the avatar's rate "
+                               f"(0-{count - 1})")
+    return first, last
+
+
+@functools.lru_cache(maxsize=256)
+def _file_digest(path: str, size: int, mtime_ns: int) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def file_digest(path) -> str:
+    st = Path(path).stat()
+    return _file_digest(str(path), st.st_size, st.st_mtime_ns)
+
+
+def fingerprint(task: Task) -> str:
+    """What a task's outputs were made from: its input files' contents and its settings. An
+    output whose stored fingerprint differs is stale and is made again."""
+    s = task.shot
+    parts = {"variant": task.variant.init, "gains": s.gains, "groups": s.groups, "bake_frames": None}
+    if s.blend is not None:
+        parts.update(blend=file_digest(s.blend), avatar_object=s.avatar_object, bake_frames=list(s.frames))
+    else:
+        parts.update(avatar=file_digest(s.avatar), motion=file_digest(s.motion), bake_frames=list(_frames(s)))
+    if task.kind == "render":
+        parts.update(frames=list(task.frames), resolution=list(s.resolution), samples=s.samples, format=s.format,
+                     camera=s.camera if s.camera in ("front", "orbit") else file_digest(s.camera))
+    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def describe(plan: Plan, done=lambda task: False) -> str:
+    """The task graph as `drape batch --plan` prints it: each bake, its render chunks under it."""
+    listing = plan.listing
+    bakes = [t for t in plan.tasks if t.kind == "bake"]
+    lines = [f"{listing.path}: {len(listing.shots) + len(listing.errors)} shots, {len(bakes)} bake tasks, "
+             f"{len(plan.tasks) - len(bakes)} render tasks (chunks of {listing.chunk} frames); outputs in {listing.out}"]
+    width = max((len(t.id) for t in plan.tasks), default=0) + 2
+    for task in plan.tasks:
+        state = "  (done)" if done(task) else ""
+        first, last = task.frames
+        if task.kind == "bake":
+            what = (f"{task.shot.name}: {task.variant.init}, frames {first}-{last}, "
+                    + ", ".join(f"{k} {v:g}" for k, v in task.shot.gains.items()))
+            lines.append(f"{task.id:<{width + 2}}{what}{state}")
+        else:
+            lines.append(f"  {task.id:<{width}}frames {first}-{last}, after {', '.join(task.after)}{state}")
+    if plan.errors:
+        lines.append(f"{len(plan.errors)} shot(s) cannot run:")
+        lines += [f"  {label}: {message}" for label, message in plan.errors.items()]
+    return "\n".join(lines)

@@ -1,0 +1,135 @@
+"""Runs one task of a plan by its id: the one implementation that every engine calls (Dask in
+process, OpenJD and Flamenco through `drape batch SHOTS --task ID`).
+
+Each output is written whole or not at all (atomic.replacing) and carries the fingerprint of
+what it was made from, so a rerun skips a task whose outputs are there and current, and a task
+killed halfway leaves nothing that passes for done:
+- a bake writes latents.npz (z, v, frame_rate, first_frame, fingerprint) at its end, and every
+  `checkpoint` steps latents.checkpoint.npz, from which a rerun continues the rollout exactly;
+- a render task writes its frames, then a marker frames/.done-FIRST-LAST.json; until the marker
+  is there the chunk counts as not done, and a rerun renders it again."""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import _core
+from ..atomic import replacing
+from .plan import Plan, Task, fingerprint, load_avatar, shot_motion
+
+LATENTS = "latents.npz"
+CHECKPOINT = "latents.checkpoint.npz"
+
+
+def run(plan: Plan, task: Task, threads: int = 0) -> dict:
+    """Runs `task` unless its outputs are current; returns {"id", "status": "done" | "skipped",
+    "seconds"}. Raises DrapeError naming the task when it fails."""
+    started = time.perf_counter()
+    try:
+        if is_done(plan, task):
+            status = "skipped"
+        else:
+            if task.shot.blend is not None:
+                from . import blender_tasks
+                blender_tasks.run(plan, task)
+            elif task.kind == "bake":
+                _bake(plan, task, threads)
+            else:
+                _render(plan, task, threads)
+            status = "done"
+    except (_core.DrapeError, OSError, ValueError) as e:
+        raise _core.DrapeError(f"{task.id}: {e}") from None
+    return {"id": task.id, "status": status, "seconds": round(time.perf_counter() - started, 3)}
+
+
+def outputs(plan: Plan, task: Task) -> list[Path]:
+    """The files that make `task` done (the last one is written last)."""
+    folder = plan.folder(task)
+    if task.kind == "bake":
+        return [folder / ("baked.blend" if task.shot.blend is not None else LATENTS)]
+    first, last = task.frames
+    ext = task.shot.format
+    return [folder / "frames" / f"frame_{f:04d}.{ext}" for f in range(first, last + 1)] + [marker(plan, task)]
+
+
+def marker(plan: Plan, task: Task) -> Path:
+    first, last = task.frames
+    return plan.folder(task) / "frames" / f".done-{first:04d}-{last:04d}.json"
+
+
+def stored_fingerprint(path: Path) -> str | None:
+    """The fingerprint an output carries (None: missing or unreadable, so not done)."""
+    try:
+        if path.suffix == ".json":
+            return json.loads(path.read_text())["fingerprint"]
+        with np.load(path, allow_pickle=False) as data:
+            return str(data["fingerprint"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def is_done(plan: Plan, task: Task) -> bool:
+    files = outputs(plan, task)
+    if task.shot.blend is not None and task.kind == "bake":
+        files.append(files[0].with_suffix(".json"))  # the .blend's fingerprint, written after it
+    if not all(f.is_file() for f in files):
+        return False
+    return stored_fingerprint(files[-1]) == fingerprint(task)
+
+
+def _save_latents(path: Path, z: np.ndarray, v: np.ndarray, frame_rate: float, first: int, key: str) -> None:
+    with replacing(path) as partial, open(partial, "wb") as f:  # a file object: NumPy adds no suffix
+        np.savez(f, z=z, v=v, frame_rate=frame_rate, first_frame=first, fingerprint=key)
+
+
+def _bake(plan: Plan, task: Task, threads: int) -> None:
+    """The rollout over the task's frames in pieces of `checkpoint` steps, each piece starting
+    from the state the last one reached (which continues the rollout exactly), saved after each."""
+    shot, (first, last) = task.shot, task.frames
+    dynamics = load_avatar(str(shot.avatar)).require_dynamics()
+    features = dynamics.features(shot_motion(shot))[first:last + 1]
+    folder, key = plan.folder(task), fingerprint(task)
+    folder.mkdir(parents=True, exist_ok=True)
+    checkpoint = folder / CHECKPOINT
+    z = v = None
+    if stored_fingerprint(checkpoint) == key:
+        with np.load(checkpoint, allow_pickle=False) as data:
+            z, v = data["z"], data["v"]
+    step = plan.listing.checkpoint
+    while z is None or len(z) < len(features):
+        if z is None:
+            piece = dynamics.rollout(features=features[:step], init=task.variant.init, threads=threads or 1,
+                                     **shot.gains)
+            z, v = piece.z, piece.v
+        else:
+            k = len(z) - 1  # the piece starts at the last state reached, which it repeats
+            piece = dynamics.rollout(features=features[k:k + step + 1], init=z[k], velocity=v[k],
+                                     threads=threads or 1, **shot.gains)
+            z, v = np.concatenate([z, piece.z[1:]]), np.concatenate([v, piece.v[1:]])
+        if len(z) < len(features):
+            _save_latents(checkpoint, z, v, dynamics.frame_rate, first, key)
+    _save_latents(folder / LATENTS, z, v, dynamics.frame_rate, first, key)
+    checkpoint.unlink(missing_ok=True)
+
+
+def _render(plan: Plan, task: Task, threads: int) -> None:
+    from ..render_avatar import cameras_for, render_motion
+
+    shot, (first, last) = task.shot, task.frames
+    bake = plan.task(task.after[0])
+    latents = plan.folder(task) / LATENTS
+    if stored_fingerprint(latents) != fingerprint(bake):
+        raise _core.DrapeError(f"its bake {bake.id} has not finished ({latents} is missing or stale)")
+    avatar, motion = load_avatar(str(shot.avatar)), shot_motion(shot)
+    with np.load(latents, allow_pickle=False) as data:
+        z_baked, z_first = data["z"], int(data["first_frame"])
+    z = np.zeros((motion.frames, z_baked.shape[1]), np.float32)  # indexed by frame, as render_motion reads it
+    z[z_first:z_first + len(z_baked)] = z_baked
+    views = cameras_for(shot.camera, motion, avatar.rig, *shot.resolution)
+    files = render_motion(avatar, motion, z, views, plan.folder(task) / "frames", fmt=shot.format, samples=shot.samples,
+                          threads=threads, frames=range(first, last + 1), progress=lambda line: None)
+    with replacing(marker(plan, task)) as partial:
+        partial.write_text(json.dumps({"fingerprint": fingerprint(task), "frames": [f.name for f in files]}))
