@@ -81,11 +81,12 @@ def _parser() -> argparse.ArgumentParser:
     _add_gains(p)
 
     p = sub.add_parser("bench", help="benchmarks, printed as JSON")
-    p.add_argument("what", choices=["dynamics", "render", "decoder"])
+    p.add_argument("what", choices=["dynamics", "render", "decoder", "batch"])
     p.add_argument("--frames", type=int, default=2000, help="rollout steps per measurement")
     p.add_argument("--quick", action="store_true", help="fewer repeats, no torch.compile (for tests)")
     p.add_argument("--avatar", default="examples/drape-avatar.glb",
                    help="decoder: the avatar whose whole frame is timed (default: the shipped one)")
+    p.add_argument("--picture", default=None, help="batch: also draw which worker ran which task when (a .png)")
 
     p = sub.add_parser("capture", help="make a synthetic multi-view capture in Blender (docs/dataset-format.md)")
     p.add_argument("--out", required=True, help="a new (or empty) folder for the dataset")
@@ -369,6 +370,11 @@ def main(argv: list[str] | None = None) -> int:
                 from .bench_decoder import bench_decoder
                 print(json.dumps(bench_decoder(quick=args.quick, avatar=args.avatar,
                                                progress=lambda line: print(line, file=sys.stderr)), indent=2))
+                return 0
+            if args.what == "batch":
+                from .bench_batch import bench_batch
+                print(json.dumps(bench_batch(quick=args.quick, picture=args.picture,
+                                             progress=lambda line: print(line, file=sys.stderr)), indent=2))
                 return 0
             if args.what == "render":
                 from .bench_render import bench_render

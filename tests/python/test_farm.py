@@ -405,3 +405,34 @@ def test_the_flamenco_job_type_compiles_the_plan_in_node(folder):
     result = json.loads(subprocess.run([node, str(harness), str(flamenco.JOB_TYPE_SCRIPT), str(job)],
                                        capture_output=True, text=True, check=True).stdout)
     assert "the job's plan is not JSON" in result["error"]
+
+
+def test_the_readmes_farm_commands_run_as_written():
+    import re
+    body = (ROOT / "README.md").read_text().split("## Farm batches\n", 1)[1].split("\n## ", 1)[0]
+    commands = [c.strip() for c in re.findall(r"```sh\n(.*?)```", body, re.S)[0].splitlines() if c.strip()]
+    assert len(commands) == 6, commands
+    for stale in ("build/shots-out", "build/jobs"):
+        shutil.rmtree(ROOT / stale, ignore_errors=True)
+    runs = []
+    for command in commands:
+        r = subprocess.run(command, shell=True, cwd=ROOT, capture_output=True, text=True, timeout=900)
+        assert r.returncode == 0, (command, r.stdout[-2000:], r.stderr[-2000:])
+        runs.append(r.stdout)
+    assert "render:salsa:rest:54-77" in runs[0]
+    assert "3 skipped (already done)" in runs[3]  # what openjd run made for salsa
+    out = ROOT / "build" / "shots-out"
+    assert len(list((out / "walk" / "seed1" / "frames").glob("frame_*.png"))) == 48
+    assert (out / "hop_latents" / "rest" / "latents.npz").exists() and not (out / "hop_latents" / "rest" / "frames").exists()
+    assert (ROOT / "build" / "shots-sheet.png").stat().st_size > 10000
+    assert json.loads((ROOT / "build" / "shots-flamenco.json").read_text())["type"] == "drape-batch"
+
+
+def test_bench_batch_prints_json():
+    r = subprocess.run([sys.executable, "-m", "drape", "bench", "batch", "--quick"], capture_output=True, text=True,
+                       timeout=900, cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-3000:]
+    result = json.loads(r.stdout)
+    assert set(result["runs"]) == {"1", "2"} and result["runs"]["2"]["tasks"] == 4 * 4
+    assert all(run["overhead_per_task_ms"] < run["mean_task_ms"] for run in result["runs"].values())
+    assert result["process_per_task_overhead_ms"] > 0

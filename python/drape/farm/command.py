@@ -21,6 +21,7 @@ def add_parser(sub) -> None:
     what.add_argument("--flamenco-job", metavar="FILE",
                       help="write the body of a Flamenco job submission (job type drape-batch) to FILE")
     what.add_argument("--task", metavar="ID", help="run one task of the plan (what farm engines call)")
+    what.add_argument("--sheet", metavar="FILE", help="draw a contact sheet (.png) of the frames rendered so far")
     p.add_argument("--json", action="store_true", help="with --plan: the plan as JSON")
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="a Dask scheduler (tcp://HOST:PORT); default: a local cluster of --workers processes")
@@ -34,15 +35,14 @@ def batch_command(args) -> int:
         raise _core.DrapeError("--workers must be at least 1, --retries and --threads 0 or more")
     if args.json and not args.plan:
         raise _core.DrapeError("--json goes with --plan")
-    plan = make_plan(load(args.shots))
+    listing = load(args.shots)
+    if args.task:  # what an engine runs, once a process: plan only the task's shot
+        return _run_task(listing, args.task, args.threads)
+    plan = make_plan(listing)
     failed_shots = len(plan.errors)
     if args.plan:
         print(json.dumps(plan.to_json(), indent=1) if args.json else describe(plan, lambda t: tasks.is_done(plan, t)))
         return 1 if failed_shots else 0
-    if args.task:  # what an engine runs: the other shots' errors are not this task's
-        result = tasks.run(plan, plan.task(args.task), args.threads)
-        print(f"{result['id']}: {result['status']} in {result['seconds']:g} s")
-        return 0
     for label, message in plan.errors.items():
         print(f"drape: error: shot {label}: {message}", file=sys.stderr)
     if not plan.tasks:
@@ -53,6 +53,10 @@ def batch_command(args) -> int:
         print(f"wrote {template} ({len(plan.tasks)} tasks) and its parameters {params}; run a step with\n"
               f"  openjd run {template} -p file://{params} --step STEP --run-dependencies")
         return 1 if failed_shots else 0
+    if args.sheet:
+        from .sheet import contact_sheet
+        print(f"wrote {contact_sheet(plan, args.sheet)}")
+        return 0
     if args.flamenco_job:
         from . import flamenco
         print(f"wrote {flamenco.write_job(plan, args.flamenco_job)} ({len(plan.tasks)} tasks)")
@@ -70,3 +74,17 @@ def batch_command(args) -> int:
           f"{len(summary['failed'])} failed, {summary['retried']} retried, in {summary['seconds']:g} s; "
           f"outputs in {plan.listing.out}")
     return 1 if summary["failed"] or failed_shots else 0
+
+
+def _run_task(listing, task_id: str, threads: int) -> int:
+    parts = task_id.split(":")
+    shot = parts[1] if len(parts) >= 3 else ""
+    if shot in listing.errors:
+        raise _core.DrapeError(f"shot {shot}: {listing.errors[shot]}")
+    listing.shots = [s for s in listing.shots if s.name == shot] or listing.shots
+    plan = make_plan(listing)
+    if shot in plan.errors:
+        raise _core.DrapeError(f"shot {shot}: {plan.errors[shot]}")
+    result = tasks.run(plan, plan.task(task_id), threads)
+    print(f"{result['id']}: {result['status']} in {result['seconds']:g} s")
+    return 0

@@ -26,8 +26,8 @@ CHECKPOINT = "latents.checkpoint.npz"
 
 def run(plan: Plan, task: Task, threads: int = 0) -> dict:
     """Runs `task` unless its outputs are current; returns {"id", "status": "done" | "skipped",
-    "seconds"}. Raises DrapeError naming the task when it fails."""
-    started = time.perf_counter()
+    "started" (wall clock), "seconds"}. Raises DrapeError naming the task when it fails."""
+    started, wall = time.perf_counter(), time.time()
     try:
         if is_done(plan, task):
             status = "skipped"
@@ -42,7 +42,7 @@ def run(plan: Plan, task: Task, threads: int = 0) -> dict:
             status = "done"
     except (_core.DrapeError, OSError, ValueError) as e:
         raise _core.DrapeError(f"{task.id}: {e}") from None
-    return {"id": task.id, "status": status, "seconds": round(time.perf_counter() - started, 3)}
+    return {"id": task.id, "status": status, "started": wall, "seconds": round(time.perf_counter() - started, 3)}
 
 
 def outputs(plan: Plan, task: Task) -> list[Path]:
