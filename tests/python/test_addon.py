@@ -323,3 +323,42 @@ def test_a_batch_of_saved_shots_bakes_and_renders_through_blender(addon_zip, tmp
     baked = run_in_blender("blender-3.4", "read_shot.py", {"shot": str(out / "baked.blend"), "avatar": made["avatar"]},
                            tmp_path)
     assert baked == {"curves": 128, "keys": 4}
+
+
+def test_a_killed_blend_bake_resumes_from_its_last_keyed_state(addon_zip, tmp_path):
+    """A .blend shot's farm bake saves a copy every `checkpoint` frames; killed (SIGKILL, Blender
+    and all) after one, it leaves no baked.blend, and run again it continues from the copy's last
+    keyed state, its keys within 1e-6 of one uninterrupted bake of the range."""
+    import signal
+    import time
+    if shutil.which("blender") is None:
+        pytest.skip("Debian's blender is installed by make")
+    made = run_in_blender("blender-3.4", "make_shot.py", {"zip": addon_zip, "example": str(AVATAR), "clip": str(MOCAP[0]),
+                                                          "shot": str(tmp_path / "shot.blend")}, tmp_path)
+    listing = tmp_path / "shots.toml"
+    listing.write_text('checkpoint = 5\n[[shots]]\nname = "long"\nblend = "shot.blend"\nframes = [1, 91]\n'
+                       'stiffness = 1.5\nrender = false\n')
+    out = tmp_path / "shots-out" / "long" / "rest"
+    command = [sys.executable, "-m", "drape", "batch", str(listing), "--task", "bake:long:rest"]
+    env = profile_env(tmp_path / "profile")
+    first = subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             start_new_session=True)
+    deadline = time.time() + 300
+    while not (out / "baked.checkpoint.json").exists() and first.poll() is None and time.time() < deadline:
+        time.sleep(0.01)
+    os.killpg(first.pid, signal.SIGKILL)
+    first.wait()
+    assert (out / "baked.checkpoint.blend").exists() and not (out / "baked.blend").exists()
+    again = subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0 and "(resumed the bake at frame " in again.stdout, again.stdout + again.stderr[-2000:]
+    assert not (out / "baked.checkpoint.blend").exists()
+    keys = {}
+    for name, shot, extra in (("farm", out / "baked.blend", {}), ("once", tmp_path / "shot.blend",
+                                                                  {"frames": [1, 91], "stiffness": 1.5})):
+        run_in_blender("blender-3.4", "bake_keys.py", {"zip": addon_zip, "shot": str(shot), "avatar": made["avatar"],
+                                                       "out": str(tmp_path / f"{name}.json"), **extra}, tmp_path)
+        keys[name] = np.array(json.loads((tmp_path / f"{name}.json").read_text()))
+    # As any bake that continues a bake: the velocity comes back from keys in float32 (README).
+    assert keys["farm"].shape == (128, 91, 2)
+    np.testing.assert_array_equal(keys["farm"][..., 0], keys["once"][..., 0])
+    assert np.abs(keys["farm"] - keys["once"]).max() <= 1e-6

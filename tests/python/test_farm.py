@@ -39,14 +39,15 @@ def write(folder: Path, name: str, text: str) -> Path:
 
 
 def batch_list(folder: Path, out: str, broken: bool = True) -> Path:
-    """6 shots x 2 seeds, each 12 frames in render chunks of 6, and (broken) one bad entry."""
+    """6 shots x 2 seeds, each 12 frames in render chunks of 6 (the first also a GIF), and
+    (broken) one bad entry."""
     entries = [f"""
 [[shots]]
 name = "shot{k}"
 frames = [{4 * k}, {4 * k + 11}]
 seeds = 2
 stiffness = {1 + 0.25 * k}
-""" for k in range(SEEDED_SHOTS)]
+""" + ('animation = "gif"\n' if k == 0 else "") for k in range(SEEDED_SHOTS)]
     bad = '\n[[shots]]\nname = "broken"\nmotion = "missing.bvh"\n' if broken else ""
     return write(folder, f"{out}.toml", f"""out = "{out}"
 chunk = 6
@@ -97,6 +98,9 @@ def serial_run(listing_path: Path) -> dict:
     ('name = "a"\nsamples = 9', "samples must be 1-4"),
     ('name = "a"\nblend = "shot.blend"', "not both"),
     ('name = "a"\ncamera = "nowhere.json"', "camera 'nowhere.json': no such file"),
+    ('name = "a"\nanimation = "avi"', "animation must be gif or mp4"),
+    ('name = "a"\nanimation = "gif"\nrender = false', "it needs render = true"),
+    ('name = "a"\nanimation = "gif"\nformat = "exr"', "made of PNG frames"),
 ])
 def test_a_bad_shot_fails_alone_with_its_reason(folder, entry, message):
     path = write(folder, "bad.toml", f"""[defaults]
@@ -202,7 +206,8 @@ stiffness = 1.5
     real_rollout = drape.avatar.Dynamics.rollout
     monkeypatch.setattr(drape.avatar.Dynamics, "rollout",
                         lambda self, **kw: resumed.append(len(kw["features"])) or real_rollout(self, **kw))
-    assert tasks.run(plan, bake)["status"] == "done"
+    result = tasks.run(plan, bake)
+    assert result["status"] == "done" and result["note"] == "resumed the bake at frame 16", result  # 3 + 14 - 1
     assert resumed[0] == 8  # it started at the checkpoint's last state, not from the start
     assert tasks.run(plan, bake)["status"] == "skipped"
     with np.load(plan.folder(bake) / tasks.LATENTS) as data:
@@ -271,6 +276,8 @@ def test_a_dask_cluster_bakes_and_renders_with_a_worker_killed_and_a_broken_shot
     expected = serial_run(batch_list(folder, "serial", broken=False))
     assert len([k for k in expected if k.endswith("latents.npz")]) == 2 * SEEDED_SHOTS
     assert len([k for k in expected if k.endswith(".png")]) == 2 * SEEDED_SHOTS * 12
+    assert sorted(k for k in expected if k.endswith(".gif")) == ["shot0/seed0/shot0-seed0.gif",
+                                                                 "shot0/seed1/shot0-seed1.gif"]
 
     plan = farm_plan.make_plan(shots.load(batch_list(folder, "cluster")))
     assert list(plan.errors) == ["broken"]
@@ -324,12 +331,13 @@ def test_the_cli_batch_fails_the_broken_shot_alone_and_reruns_skip(folder):
     r = subprocess.run(command, capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert r.returncode == 1, r.stderr[-3000:]
     assert "drape: error: shot broken: motion 'missing.bvh': no such file" in r.stderr
-    assert f"{SEEDED_SHOTS * 3} tasks done, 0 skipped" in r.stdout, r.stdout + r.stderr[-2000:]
+    count = SEEDED_SHOTS * 3 + 1  # a bake and 2 render chunks a shot, and shot0's GIF
+    assert f"{count} tasks done, 0 skipped" in r.stdout, r.stdout + r.stderr[-2000:]
     r = subprocess.run(command, capture_output=True, text=True, timeout=600, cwd=ROOT)
-    assert f"0 tasks done, {SEEDED_SHOTS * 3} skipped" in r.stdout, r.stdout
+    assert f"0 tasks done, {count} skipped" in r.stdout, r.stdout
     r = subprocess.run([sys.executable, "-m", "drape", "batch", str(listing), "--plan"], capture_output=True, text=True,
                        cwd=ROOT)
-    assert r.returncode == 1 and r.stdout.count("(done)") == SEEDED_SHOTS * 3 and "broken: motion" in r.stdout
+    assert r.returncode == 1 and r.stdout.count("(done)") == count and "broken: motion" in r.stdout
     r = subprocess.run([sys.executable, "-m", "drape", "batch", str(listing), "--task", "bake:shot0:seed7"],
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 1 and "no task 'bake:shot0:seed7'" in r.stderr, r.stderr
@@ -348,9 +356,11 @@ def test_openjd_templates_run_with_openjd_cli_and_give_the_same_outputs(folder):
     check = subprocess.run([str(openjd), "check", str(template)], capture_output=True, text=True)
     assert check.returncode == 0, check.stdout + check.stderr
     steps = [s["name"] for s in json.loads(template.read_text())["steps"]]
-    assert steps == [f"{kind}-shot{k}" for k in range(SEEDED_SHOTS) for kind in ("bake", "render")]
+    assert steps == ["bake-shot0", "render-shot0", "animate-shot0"] + [
+        f"{kind}-shot{k}" for k in range(1, SEEDED_SHOTS) for kind in ("bake", "render")]
     for k in range(SEEDED_SHOTS):
-        run = subprocess.run([str(openjd), "run", str(template), "-p", f"file://{params}", "--step", f"render-shot{k}",
+        last = "animate" if k == 0 else "render"
+        run = subprocess.run([str(openjd), "run", str(template), "-p", f"file://{params}", "--step", f"{last}-shot{k}",
                               "--run-dependencies"], capture_output=True, text=True, timeout=600)
         assert run.returncode == 0 and "Session ended successfully" in run.stdout, (run.stdout + run.stderr)[-3000:]
     assert outputs_of(folder / "openjd") == {k.replace("serial-jd", "openjd"): v for k, v in expected.items()}

@@ -21,9 +21,21 @@ elif len(avatars) == 1:
 else:
     raise RuntimeError(f"drape: error: the shot has {len(avatars)} Drape avatars: give avatar_object")
 
+
+
+def save_copy(path: str) -> None:
+    """A copy of the open file at `path`, whole or not at all (the add-on's atomic writer)."""
+    addon = sys.modules[bpy.types.DRAPE_OT_bake.__module__.rsplit(".", 1)[0]]
+    with addon.core.atomic.replacing(path) as partial:
+        bpy.ops.wm.save_as_mainfile(filepath=str(partial), copy=True)
+
+
 if args["kind"] == "bake":
+    # In pieces of `checkpoint` frames: each piece starts on the last one's final frame, so the
+    # add-on continues from the keyed state there; after each piece a copy of the file is saved,
+    # from which a killed bake is run again (args["resume"]: the open file is that copy).
     s = avatar.drape
-    s.frame_start, s.frame_end = args["frames"]
+    start, end = args["frames"]
     s.stiffness, s.damping, s.pose_response = args["stiffness"], args["damping"], args["pose_response"]
     kind, _, number = args["init"].partition(":")
     s.init = kind.upper()
@@ -31,8 +43,24 @@ if args["kind"] == "bake":
         s.bank_row = int(number)
     elif kind == "seed":
         s.seed = int(number)
-    bpy.ops.drape.bake(avatar=avatar.name)
-    bpy.ops.wm.save_as_mainfile(filepath=args["save"], copy=True)
+    if args["resume"]:
+        first = int(round(s.baked_end))
+        print(f"drape: resumed the bake at frame {first}", flush=True)
+    else:
+        s.baked_start, s.baked_end = 0.0, -1.0  # no bake: never continue one the shot holds
+        first = start
+    while True:
+        last = min(end, first + args["checkpoint"])
+        s.frame_start, s.frame_end = first, last
+        bpy.ops.drape.bake(avatar=avatar.name)
+        if last == end:
+            break
+        save_copy(args["checkpoint_blend"])
+        with open(args["checkpoint_json"], "w") as f:  # after the copy: it says the copy is this bake's
+            json.dump({"fingerprint": args["fingerprint"]}, f)
+        first = last
+    s.frame_start, s.frame_end = start, end
+    save_copy(args["save"])
 else:
     bpy.context.scene.render.image_settings.file_format = {"png": "PNG", "exr": "OPEN_EXR"}[args["format"]]
     for frame, path in args["frames"]:

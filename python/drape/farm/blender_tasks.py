@@ -16,22 +16,29 @@ from .plan import Plan, Task, fingerprint
 SCRIPT = Path(__file__).with_name("blender_script.py")
 
 
-def run(plan: Plan, task: Task) -> None:
-    from .tasks import marker, outputs
+def run(plan: Plan, task: Task) -> str:
+    """Runs a .blend shot's task; returns a note for its result ("" or where a bake resumed)."""
+    from .tasks import is_done, marker, outputs, stored_fingerprint
 
     shot, folder = task.shot, plan.folder(task)
     folder.mkdir(parents=True, exist_ok=True)
     baked = folder / "baked.blend"
     common = {"kind": task.kind, "avatar_object": shot.avatar_object}
     if task.kind == "bake":
-        with replacing(baked) as partial:
-            _blender(plan, shot.blend, {**common, "frames": list(task.frames), "init": task.variant.init,
-                                        "save": str(partial), **shot.gains})
+        key = fingerprint(task)
+        checkpoint = folder / "baked.checkpoint.blend"
+        resume = checkpoint.is_file() and stored_fingerprint(checkpoint.with_suffix(".json")) == key
+        log = _blender(plan, checkpoint if resume else shot.blend, {
+            **common, "frames": list(task.frames), "init": task.variant.init, **shot.gains, "save": str(baked),
+            "checkpoint": plan.listing.checkpoint, "checkpoint_blend": str(checkpoint),
+            "checkpoint_json": str(checkpoint.with_suffix(".json")), "fingerprint": key, "resume": resume})
         with replacing(baked.with_suffix(".json")) as partial:
-            partial.write_text(json.dumps({"fingerprint": fingerprint(task)}))
-        return
+            partial.write_text(json.dumps({"fingerprint": key}))
+        checkpoint.with_suffix(".json").unlink(missing_ok=True)
+        checkpoint.unlink(missing_ok=True)
+        resumed = [line for line in log.splitlines() if line.startswith("drape: resumed the bake at frame ")]
+        return resumed[0][len("drape: "):] if resumed else ""
     bake = plan.task(task.after[0])
-    from .tasks import is_done
     if not is_done(plan, bake):
         raise _core.DrapeError(f"its bake {bake.id} has not finished ({baked} is missing or stale)")
     frames = outputs(plan, task)[:-1]
@@ -40,15 +47,18 @@ def run(plan: Plan, task: Task) -> None:
                            "frames": [[f, str(p)] for f, p in zip(range(task.frames[0], task.frames[1] + 1), frames)]})
     with replacing(marker(plan, task)) as partial:
         partial.write_text(json.dumps({"fingerprint": fingerprint(task), "frames": [p.name for p in frames]}))
+    return ""
 
 
-def _blender(plan: Plan, blend: Path, args: dict) -> None:
+def _blender(plan: Plan, blend: Path, args: dict) -> str:
+    """Runs the script in Blender on `blend`; returns Blender's output."""
     listing = plan.listing
     command = [*shlex.split(listing.blender), str(blend), "--addons", listing.blender_addon, "--python-exit-code", "1",
                "--python", str(SCRIPT), "--", json.dumps(args)]
     r = subprocess.run(command, capture_output=True, text=True)
     if r.returncode != 0:
         raise _core.DrapeError(f"Blender failed (exit code {r.returncode}): {_reason(r.stdout + r.stderr)}")
+    return r.stdout
 
 
 def _reason(log: str) -> str:

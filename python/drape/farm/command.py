@@ -86,5 +86,5 @@ def _run_task(listing, task_id: str, threads: int) -> int:
     if shot in plan.errors:
         raise _core.DrapeError(f"shot {shot}: {plan.errors[shot]}")
     result = tasks.run(plan, plan.task(task_id), threads)
-    print(f"{result['id']}: {result['status']} in {result['seconds']:g} s")
+    print(f"{result['id']}: {result['status']} in {result['seconds']:g} s" + (f" ({result['note']})" if result["note"] else ""))
     return 0

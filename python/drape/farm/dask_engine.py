@@ -120,7 +120,8 @@ class _Batch:
         total = len(self.plan.tasks)
         eta = (time.perf_counter() - self.started) / self.finished * (total - self.finished)
         self.progress(f"{_bar(self.finished, total)} {self.finished}/{total} tasks ({summary['skipped']} skipped, "
-                      f"{len(summary['failed'])} failed), ETA {eta:.0f} s  {task_id}: {result['status']}")
+                      f"{len(summary['failed'])} failed), ETA {eta:.0f} s  {task_id}: {result['status']}"
+                      + (f" ({result['note']})" if result.get("note") else ""))
 
 
 def _bar(done: int, total: int, width: int = 20) -> str:

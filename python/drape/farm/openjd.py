@@ -1,7 +1,7 @@
 """Open Job Description job templates for a plan (jobtemplate-2023-09; `openjd run` from
 openjd-cli runs them, AWS Deadline Cloud and other OpenJD farms take them). One job per shot
-list; per shot a bake step (a task per variant) and a render step (a task per chunk of frames)
-that depends on it. Every task runs `python -m drape batch SHOTS --task ID`, so the farm does
+list; per shot a bake step (a task per variant), a render step (a task per chunk of frames)
+that depends on it and, when the shot asks for one, an animate step after that. Every task runs `python -m drape batch SHOTS --task ID`, so the farm does
 exactly what `drape batch` does."""
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ def job_template(plan: Plan) -> dict:
     listing = plan.listing
     steps = []
     for shot in listing.shots:
-        for kind in ("bake", "render"):
+        for kind, after in (("bake", None), ("render", "bake"), ("animate", "render")):
             ids = [t.id for t in plan.tasks if t.shot.name == shot.name and t.kind == kind]
             if not ids:
                 continue
@@ -27,8 +27,8 @@ def job_template(plan: Plan) -> dict:
                     "script": {"actions": {"onRun": {
                         "command": "{{Param.Python}}",
                         "args": ["-m", "drape", "batch", "{{Param.Shots}}", "--task", "{{Task.Param.Task}}"]}}}}
-            if kind == "render":
-                step["dependencies"] = [{"dependsOn": f"bake-{shot.name}"}]
+            if after:
+                step["dependencies"] = [{"dependsOn": f"{after}-{shot.name}"}]
             steps.append(step)
     return {
         "specificationVersion": SPEC,

@@ -16,8 +16,8 @@ from .shots import Shot, ShotList, Variant
 
 @dataclass(frozen=True)
 class Task:
-    id: str                      # bake:SHOT:VARIANT or render:SHOT:VARIANT:FIRST-LAST
-    kind: str                    # "bake" | "render"
+    id: str                      # bake:SHOT:VARIANT, render:SHOT:VARIANT:FIRST-LAST or animate:SHOT:VARIANT
+    kind: str                    # "bake" | "render" | "animate"
     shot: Shot
     variant: Variant
     frames: tuple[int, int]      # first and last frame, inclusive
@@ -76,10 +76,15 @@ def make_plan(listing: ShotList) -> Plan:
             bake = Task(f"bake:{shot.name}:{variant.name}", "bake", shot, variant, frames)
             tasks.append(bake)
             if shot.render:
+                chunks = []
                 for first in range(frames[0], frames[1] + 1, listing.chunk):
                     last = min(first + listing.chunk - 1, frames[1])
-                    tasks.append(Task(f"render:{shot.name}:{variant.name}:{first}-{last}", "render", shot, variant,
-                                      (first, last), (bake.id,)))
+                    chunks.append(Task(f"render:{shot.name}:{variant.name}:{first}-{last}", "render", shot, variant,
+                                       (first, last), (bake.id,)))
+                tasks += chunks
+                if shot.animation:
+                    tasks.append(Task(f"animate:{shot.name}:{variant.name}", "animate", shot, variant, frames,
+                                      tuple(c.id for c in chunks)))
     return Plan(listing, tasks, errors)
 
 
@@ -121,7 +126,8 @@ def fingerprint(task: Task) -> str:
         parts.update(blend=file_digest(s.blend), avatar_object=s.avatar_object, bake_frames=list(s.frames))
     else:
         parts.update(avatar=file_digest(s.avatar), motion=file_digest(s.motion), bake_frames=list(_frames(s)))
-    if task.kind == "render":
+    if task.kind in ("render", "animate"):
+        parts.update(animation=s.animation if task.kind == "animate" else None)
         parts.update(frames=list(task.frames), resolution=list(s.resolution), samples=s.samples, format=s.format,
                      camera=s.camera if s.camera in ("front", "orbit") else file_digest(s.camera))
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:16]
@@ -130,9 +136,10 @@ def fingerprint(task: Task) -> str:
 def describe(plan: Plan, done=lambda task: False) -> str:
     """The task graph as `drape batch --plan` prints it: each bake, its render chunks under it."""
     listing = plan.listing
-    bakes = [t for t in plan.tasks if t.kind == "bake"]
-    lines = [f"{listing.path}: {len(listing.shots) + len(listing.errors)} shots, {len(bakes)} bake tasks, "
-             f"{len(plan.tasks) - len(bakes)} render tasks (chunks of {listing.chunk} frames); outputs in {listing.out}"]
+    count = {kind: sum(t.kind == kind for t in plan.tasks) for kind in ("bake", "render", "animate")}
+    lines = [f"{listing.path}: {len(listing.shots) + len(listing.errors)} shots, {count['bake']} bake tasks, "
+             f"{count['render']} render tasks (chunks of {listing.chunk} frames)"
+             + (f", {count['animate']} animations" if count["animate"] else "") + f"; outputs in {listing.out}"]
     width = max((len(t.id) for t in plan.tasks), default=0) + 2
     for task in plan.tasks:
         state = "  (done)" if done(task) else ""
@@ -141,8 +148,11 @@ def describe(plan: Plan, done=lambda task: False) -> str:
             what = (f"{task.shot.name}: {task.variant.init}, frames {first}-{last}, "
                     + ", ".join(f"{k} {v:g}" for k, v in task.shot.gains.items()))
             lines.append(f"{task.id:<{width + 2}}{what}{state}")
-        else:
+        elif task.kind == "render":
             lines.append(f"  {task.id:<{width}}frames {first}-{last}, after {', '.join(task.after)}{state}")
+        else:
+            lines.append(f"  {task.id:<{width}}{task.shot.animation.upper()} of frames {first}-{last}, after its "
+                         f"{len(task.after)} render tasks{state}")
     if plan.errors:
         lines.append(f"{len(plan.errors)} shot(s) cannot run:")
         lines += [f"  {label}: {message}" for label, message in plan.errors.items()]

@@ -15,7 +15,8 @@ NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,47}")  # a folder name and an Op
 INIT = re.compile(r"rest|bank:\d+|seed:\d+")
 TOP_KEYS = {"out", "chunk", "checkpoint", "blender", "blender_addon", "defaults", "shots"}
 SHOT_KEYS = {"name", "avatar", "motion", "blend", "avatar_object", "frames", "stiffness", "damping",
-             "pose_response", "init", "seeds", "render", "camera", "resolution", "samples", "format", "groups"}
+             "pose_response", "init", "seeds", "render", "animation", "camera", "resolution", "samples", "format",
+             "groups"}
 MAX_SEEDS = 1000
 
 
@@ -39,6 +40,7 @@ class Shot:
     pose_response: float = 1.0
     variants: tuple[Variant, ...] = (Variant("rest", "rest"),)
     render: bool = True
+    animation: str = ""   # "gif" or "mp4": one more task makes it from the frames
     camera: str = "front"
     resolution: tuple[int, int] = (512, 512)
     samples: int = 1
@@ -168,6 +170,18 @@ def _shot(entry: dict, base: Path) -> Shot:
         if not isinstance(entry["render"], bool):
             raise ValueError(f"render must be true or false, got {entry['render']!r}")
         kw["render"] = entry["render"]
+    kw["format"] = _string(entry, "format", "png")
+    if kw["format"] not in ("png", "exr"):
+        raise ValueError(f"format must be png or exr, got {kw['format']!r}")
+    kw["animation"] = _string(entry, "animation", "")
+    if kw["animation"] not in ("", "gif", "mp4"):
+        raise ValueError(f"animation must be gif or mp4, got {kw['animation']!r}")
+    if kw["animation"] and not kw.get("render", True):
+        raise ValueError("an animation is made of the rendered frames: it needs render = true")
+    if kw["animation"] and "blend" in kw:
+        raise ValueError("animation is for avatar shots: a .blend's movie is Blender's own output")
+    if kw["animation"] and kw["format"] != "png":
+        raise ValueError("an animation is made of PNG frames: drop format = exr or the animation")
     camera = _string(entry, "camera", "front")
     kw["camera"] = camera if camera in ("front", "orbit") else str(_file(entry, "camera", base, (".json",)))
     if "resolution" in entry:
@@ -179,9 +193,6 @@ def _shot(entry: dict, base: Path) -> Shot:
         if not (_whole(entry["samples"]) and 1 <= entry["samples"] <= 4):
             raise ValueError(f"samples must be 1-4 (rays per pixel side), got {entry['samples']!r}")
         kw["samples"] = entry["samples"]
-    kw["format"] = _string(entry, "format", "png")
-    if kw["format"] not in ("png", "exr"):
-        raise ValueError(f"format must be png or exr, got {kw['format']!r}")
     if "groups" in entry:
         kw["groups"] = _string(entry, "groups", "")
     return Shot(**kw)

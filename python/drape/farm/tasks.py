@@ -7,7 +7,9 @@ killed halfway leaves nothing that passes for done:
 - a bake writes latents.npz (z, v, frame_rate, first_frame, fingerprint) at its end, and every
   `checkpoint` steps latents.checkpoint.npz, from which a rerun continues the rollout exactly;
 - a render task writes its frames, then a marker frames/.done-FIRST-LAST.json; until the marker
-  is there the chunk counts as not done, and a rerun renders it again."""
+  is there the chunk counts as not done, and a rerun renders it again;
+- an animation task (after every chunk of its variant) writes SHOT-VARIANT.gif (or .mp4), then
+  its marker .done-SHOT-VARIANT.gif.json."""
 from __future__ import annotations
 
 import json
@@ -26,23 +28,28 @@ CHECKPOINT = "latents.checkpoint.npz"
 
 def run(plan: Plan, task: Task, threads: int = 0) -> dict:
     """Runs `task` unless its outputs are current; returns {"id", "status": "done" | "skipped",
-    "started" (wall clock), "seconds"}. Raises DrapeError naming the task when it fails."""
+    "note" (where a bake resumed, or ""), "started" (wall clock), "seconds"}. Raises DrapeError
+    naming the task when it fails."""
     started, wall = time.perf_counter(), time.time()
     try:
+        note = ""
         if is_done(plan, task):
             status = "skipped"
         else:
-            if task.shot.blend is not None:
+            if task.kind == "animate":
+                _animate(plan, task)
+            elif task.shot.blend is not None:
                 from . import blender_tasks
-                blender_tasks.run(plan, task)
+                note = blender_tasks.run(plan, task)
             elif task.kind == "bake":
-                _bake(plan, task, threads)
+                note = _bake(plan, task, threads)
             else:
                 _render(plan, task, threads)
             status = "done"
     except (_core.DrapeError, OSError, ValueError) as e:
         raise _core.DrapeError(f"{task.id}: {e}") from None
-    return {"id": task.id, "status": status, "started": wall, "seconds": round(time.perf_counter() - started, 3)}
+    return {"id": task.id, "status": status, "note": note, "started": wall,
+            "seconds": round(time.perf_counter() - started, 3)}
 
 
 def outputs(plan: Plan, task: Task) -> list[Path]:
@@ -50,14 +57,23 @@ def outputs(plan: Plan, task: Task) -> list[Path]:
     folder = plan.folder(task)
     if task.kind == "bake":
         return [folder / ("baked.blend" if task.shot.blend is not None else LATENTS)]
+    if task.kind == "animate":
+        return [animation(plan, task), marker(plan, task)]
     first, last = task.frames
     ext = task.shot.format
     return [folder / "frames" / f"frame_{f:04d}.{ext}" for f in range(first, last + 1)] + [marker(plan, task)]
 
 
 def marker(plan: Plan, task: Task) -> Path:
+    """The file that says a render chunk or an animation is done (and of what)."""
+    if task.kind == "animate":
+        return animation(plan, task).with_name(f".done-{animation(plan, task).name}.json")
     first, last = task.frames
     return plan.folder(task) / "frames" / f".done-{first:04d}-{last:04d}.json"
+
+
+def animation(plan: Plan, task: Task) -> Path:
+    return plan.folder(task) / f"{task.shot.name}-{task.variant.name}.{task.shot.animation}"
 
 
 def stored_fingerprint(path: Path) -> str | None:
@@ -85,7 +101,7 @@ def _save_latents(path: Path, z: np.ndarray, v: np.ndarray, frame_rate: float, f
         np.savez(f, z=z, v=v, frame_rate=frame_rate, first_frame=first, fingerprint=key)
 
 
-def _bake(plan: Plan, task: Task, threads: int) -> None:
+def _bake(plan: Plan, task: Task, threads: int) -> str:
     """The rollout over the task's frames in pieces of `checkpoint` steps, each piece starting
     from the state the last one reached (which continues the rollout exactly), saved after each."""
     shot, (first, last) = task.shot, task.frames
@@ -95,9 +111,11 @@ def _bake(plan: Plan, task: Task, threads: int) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     checkpoint = folder / CHECKPOINT
     z = v = None
+    note = ""
     if stored_fingerprint(checkpoint) == key:
         with np.load(checkpoint, allow_pickle=False) as data:
             z, v = data["z"], data["v"]
+        note = f"resumed the bake at frame {first + len(z) - 1}"
     step = plan.listing.checkpoint
     while z is None or len(z) < len(features):
         if z is None:
@@ -113,6 +131,7 @@ def _bake(plan: Plan, task: Task, threads: int) -> None:
             _save_latents(checkpoint, z, v, dynamics.frame_rate, first, key)
     _save_latents(folder / LATENTS, z, v, dynamics.frame_rate, first, key)
     checkpoint.unlink(missing_ok=True)
+    return note
 
 
 def _render(plan: Plan, task: Task, threads: int) -> None:
@@ -133,3 +152,18 @@ def _render(plan: Plan, task: Task, threads: int) -> None:
                           threads=threads, frames=range(first, last + 1), progress=lambda line: None)
     with replacing(marker(plan, task)) as partial:
         partial.write_text(json.dumps({"fingerprint": fingerprint(task), "frames": [f.name for f in files]}))
+
+
+def _animate(plan: Plan, task: Task) -> None:
+    from ..render_avatar import write_animation
+
+    chunks = [plan.task(i) for i in task.after]
+    missing = [c.id for c in chunks if not is_done(plan, c)]
+    if missing:
+        raise _core.DrapeError(f"its render tasks have not finished: {', '.join(missing[:3])}")
+    frames = [f for c in chunks for f in outputs(plan, c)[:-1]]
+    avatar = load_avatar(str(task.shot.avatar))
+    write_animation(frames, str(animation(plan, task)), avatar.require_dynamics().frame_rate,
+                    trained=avatar.gaussian_model.trained)
+    with replacing(marker(plan, task)) as partial:
+        partial.write_text(json.dumps({"fingerprint": fingerprint(task), "frames": len(frames)}))
