@@ -6,14 +6,13 @@ against the task's own work; and what a process-per-task engine (OpenJD, Flamenc
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from . import procedural
+from . import _core, procedural
 from .motion import write_bvh
 
 SHOTS, FRAMES, CHUNK, RESOLUTION = 24, 30, 10, 128
@@ -45,7 +44,8 @@ def bench_batch(quick: bool = False, picture: str | None = None, progress=print)
             started = time.perf_counter()
             summary = dask_engine.run(plan, workers=workers, progress=lambda line: None)
             wall = time.perf_counter() - started  # with the cluster's start and stop
-            assert not summary["failed"], summary["failed"]
+            if summary["failed"]:
+                raise _core.DrapeError(f"the benchmark's batch failed: {summary['failed']}")
             own = sum(t["seconds"] for t in summary["tasks"])
             runs = summary["tasks"]
             first, last = min(t["started"] for t in runs), max(t["started"] + t["seconds"] for t in runs)
@@ -71,7 +71,6 @@ def bench_batch(quick: bool = False, picture: str | None = None, progress=print)
             times.append(time.perf_counter() - t)
         results["process_per_task_overhead_ms"] = round(1e3 * min(times), 1)
         results["process_overhead_vs_mean_task"] = round(min(times) / (two["mean_task_ms"] / 1e3), 2)
-        shutil.rmtree(folder, ignore_errors=True)
     return results
 
 

@@ -96,7 +96,10 @@ def serial_run(listing_path: Path) -> dict:
     ('name = "a"\ninit = "warm"', "init must be rest, bank:N or seed:N"),
     ('name = "a"\nresolution = [4, 4]', "resolution must be"),
     ('name = "a"\nsamples = 9', "samples must be 1-4"),
-    ('name = "a"\nblend = "shot.blend"', "not both"),
+    ('name = "a"\nblend = "shot.blend"\navatar = "other.glb"', "not both"),
+    ('name = "a"\nblend = "shot.blend"\ncamera = "orbit"', "camera: not for a .blend shot"),
+    ('name = "GOOD"', "used by an earlier shot (names are compared ignoring case)"),
+    ('name = "a"\ninit = "seed:\u0663"', "init must be rest, bank:N or seed:N"),
     ('name = "a"\ncamera = "nowhere.json"', "camera 'nowhere.json': no such file"),
     ('name = "a"\nanimation = "avi"', "animation must be gif or mp4"),
     ('name = "a"\nanimation = "gif"\nrender = false', "it needs render = true"),
@@ -132,6 +135,10 @@ def test_a_broken_shot_list_is_one_clear_error(folder, text, message):
         shots.load(folder / "absent.toml")
     with pytest.raises(drape.DrapeError, match="a table"):
         shots.load(write(folder, "list.json", "[1, 2]"))
+    latin1 = folder / "latin1.toml"
+    latin1.write_bytes('[[shots]]\nname = "caf\u00e9"\n'.encode("latin-1"))
+    with pytest.raises(drape.DrapeError, match="not UTF-8 text"):
+        shots.load(latin1)
 
 
 def test_json_and_toml_shot_lists_plan_the_same_tasks(folder):
@@ -252,9 +259,25 @@ resolution = [48, 48]
     monkeypatch.setattr(render_avatar, "write_image", real_write)
     assert tasks.run(plan, render)["status"] == "done" and tasks.run(plan, render)["status"] == "skipped"
     # A changed gain makes the bake and its frames stale: both run again.
-    path.write_text(path.read_text().replace('frames = [0, 3]', 'frames = [0, 3]\nstiffness = 2.0'))
-    plan = farm_plan.make_plan(shots.load(path))
-    assert not tasks.is_done(plan, plan.tasks[0]) and not tasks.is_done(plan, plan.tasks[1])
+    original = path.read_text()
+    path.write_text(original.replace('frames = [0, 3]', 'frames = [0, 3]\nstiffness = 2.0'))
+    changed = farm_plan.make_plan(shots.load(path))
+    assert not tasks.is_done(changed, changed.tasks[0]) and not tasks.is_done(changed, changed.tasks[1])
+    # Remade with the new gain and killed after a frame, then the gain put back: the chunk's
+    # frames are a mix, and the old marker must not pass them for done.
+    tasks.run(changed, changed.tasks[0])
+    written.clear()
+    monkeypatch.setattr(render_avatar, "write_image", lambda target, image: (written.append(1), real_write(target, image))
+                        if not written else (_ for _ in ()).throw(OSError("killed")))
+    with pytest.raises(drape.DrapeError, match="killed"):
+        tasks.run(changed, changed.tasks[1])
+    monkeypatch.setattr(render_avatar, "write_image", real_write)
+    path.write_text(original)
+    assert not tasks.is_done(plan, render)
+    # A damaged bake output is not done (and no error): the bake runs again.
+    latents = plan.folder(bake) / tasks.LATENTS
+    latents.write_bytes(latents.read_bytes()[:100])
+    assert not tasks.is_done(plan, bake) and tasks.run(plan, bake)["status"] == "done"
 
 
 def _kill_a_worker_mid_task(client, killed: list, stop: threading.Event):
@@ -314,9 +337,21 @@ name = "good"
 [[shots]]
 name = "badcamera"
 camera = "broken-camera.json"
+[[shots]]
+name = "badbank"
+init = "bank:999"
+animation = "gif"
 """)))
-    summary = dask_engine.run(plan, workers=2, retries=1, progress=lambda line: None)
-    assert list(summary["failed"]) == ["render:badcamera:rest:0-3"] and summary["retried"] == 1
+    lines = []
+    summary = dask_engine.run(plan, workers=2, retries=1, progress=lines.append)
+    # A failed bake fails what waits on it, through its renders to the animation, each counted once.
+    assert summary["failed"]["bake:badbank:bank999"].endswith("(the bank has 32 rows)") or \
+        "latent bank row 999 does not exist" in summary["failed"]["bake:badbank:bank999"], summary["failed"]
+    assert summary["failed"]["render:badbank:bank999:0-3"] == "render:badbank:bank999:0-3: not run, bake:badbank:bank999 failed"
+    assert summary["failed"]["animate:badbank:bank999"].endswith("not run, render:badbank:bank999:0-3 failed")
+    assert sorted(summary["failed"]) == ["animate:badbank:bank999", "bake:badbank:bank999",
+                                         "render:badbank:bank999:0-3", "render:badcamera:rest:0-3"]
+    assert summary["retried"] == 2 and f"{len(plan.tasks)}/{len(plan.tasks)} tasks" in lines[-1]
     assert "a camera needs K, world_to_camera" in summary["failed"]["render:badcamera:rest:0-3"]
     tried = summary["failed_on"]["render:badcamera:rest:0-3"]
     assert len(tried) == 2 and tried[0] != tried[1], tried  # the second try went to the other worker
@@ -446,3 +481,23 @@ def test_bench_batch_prints_json():
     assert set(result["runs"]) == {"1", "2"} and result["runs"]["2"]["tasks"] == 4 * 4
     assert all(run["overhead_per_task_ms"] < run["mean_task_ms"] for run in result["runs"].values())
     assert result["process_per_task_overhead_ms"] > 0
+
+
+def test_openjd_steps_hold_at_most_1024_tasks(folder):
+    from drape.farm import openjd
+    listing = shots.load(write(folder, "many.toml", f"""chunk = 1
+[[shots]]
+name = "a"
+avatar = "{AVATAR}"
+motion = "walk.bvh"
+frames = [0, 379]
+seeds = 3
+animation = "gif"
+"""))
+    plan = farm_plan.make_plan(listing)
+    assert not plan.errors
+    template, _ = openjd.write(plan, folder / "many-jobs")  # validated by openjd-model as it is written
+    steps = {s["name"]: s for s in json.loads(template.read_text())["steps"]}
+    assert list(steps) == ["bake-a", "render-a", "render-a-2", "animate-a"]
+    assert [len(steps[n]["parameterSpace"]["taskParameterDefinitions"][0]["range"]) for n in steps] == [3, 1024, 116, 3]
+    assert steps["animate-a"]["dependencies"] == [{"dependsOn": "render-a"}, {"dependsOn": "render-a-2"}]

@@ -3,30 +3,31 @@
 the shot, or frames through its render_frame operator. Any failure raises, so with
 --python-exit-code 1 Blender exits non-zero."""
 import json
+import os
 import sys
 
 import bpy
 
 args = json.loads(sys.argv[sys.argv.index("--") + 1])
 if not hasattr(bpy.types.Object, "drape"):
-    raise RuntimeError("drape: error: the Drape add-on is not enabled in this Blender (--addons drape_blender)")
+    raise RuntimeError("the Drape add-on is not enabled in this Blender (--addons drape_blender, or DRAPE_BLENDER_ADDON)")
 avatars = [o for o in bpy.data.objects if o.drape.is_avatar]
 name = args["avatar_object"]
 if name:
     avatar = bpy.data.objects.get(name)
     if avatar is None or avatar not in avatars:
-        raise RuntimeError(f"drape: error: the shot has no Drape avatar named '{name}'")
+        raise RuntimeError(f"the shot has no Drape avatar named '{name}'")
 elif len(avatars) == 1:
     avatar = avatars[0]
 else:
-    raise RuntimeError(f"drape: error: the shot has {len(avatars)} Drape avatars: give avatar_object")
+    raise RuntimeError(f"the shot has {len(avatars)} Drape avatars: give avatar_object")
 
+replacing = sys.modules[bpy.types.DRAPE_OT_bake.__module__.rsplit(".", 1)[0]].core.atomic.replacing  # the add-on's
 
 
 def save_copy(path: str) -> None:
-    """A copy of the open file at `path`, whole or not at all (the add-on's atomic writer)."""
-    addon = sys.modules[bpy.types.DRAPE_OT_bake.__module__.rsplit(".", 1)[0]]
-    with addon.core.atomic.replacing(path) as partial:
+    """A copy of the open file at `path`, whole or not at all."""
+    with replacing(path) as partial:
         bpy.ops.wm.save_as_mainfile(filepath=str(partial), copy=True)
 
 
@@ -55,9 +56,11 @@ if args["kind"] == "bake":
         bpy.ops.drape.bake(avatar=avatar.name)
         if last == end:
             break
+        if os.path.exists(args["checkpoint_json"]):  # the copy changes: until its fingerprint is back, no resume
+            os.remove(args["checkpoint_json"])
         save_copy(args["checkpoint_blend"])
-        with open(args["checkpoint_json"], "w") as f:  # after the copy: it says the copy is this bake's
-            json.dump({"fingerprint": args["fingerprint"]}, f)
+        with replacing(args["checkpoint_json"]) as partial:
+            partial.write_text(json.dumps({"fingerprint": args["fingerprint"]}))
         first = last
     s.frame_start, s.frame_end = start, end
     save_copy(args["save"])

@@ -1,10 +1,13 @@
 """The tasks of a .blend shot, run by Blender with the add-on (blender_script.py inside it): the
 bake saves baked.blend beside a baked.json that carries its fingerprint; render tasks open
-baked.blend and render their frames. The Blender command is the shot list's `blender` (default
-`blender -b`) and the add-on module its `blender_addon`."""
+baked.blend and render their frames. Each worker's Blender is the command in DRAPE_BLENDER
+(default `blender -b`), with the add-on module DRAPE_BLENDER_ADDON (default drape_blender;
+bl_ext.user_default.drape_blender for an extension install): a worker's setting, not the shot
+list's, so a shot list never names a program to run."""
 from __future__ import annotations
 
 import json
+import os
 import shlex
 import subprocess
 from pathlib import Path
@@ -52,9 +55,9 @@ def run(plan: Plan, task: Task) -> str:
 
 def _blender(plan: Plan, blend: Path, args: dict) -> str:
     """Runs the script in Blender on `blend`; returns Blender's output."""
-    listing = plan.listing
-    command = [*shlex.split(listing.blender), str(blend), "--addons", listing.blender_addon, "--python-exit-code", "1",
-               "--python", str(SCRIPT), "--", json.dumps(args)]
+    blender = shlex.split(os.environ.get("DRAPE_BLENDER", "blender -b"), posix=os.name != "nt")
+    command = [*blender, str(blend), "--addons", os.environ.get("DRAPE_BLENDER_ADDON", "drape_blender"),
+               "--python-exit-code", "1", "--python", str(SCRIPT), "--", json.dumps(args)]
     r = subprocess.run(command, capture_output=True, text=True)
     if r.returncode != 0:
         raise _core.DrapeError(f"Blender failed (exit code {r.returncode}): {_reason(r.stdout + r.stderr)}")

@@ -7,7 +7,7 @@ import sys
 
 from .. import _core
 from . import tasks
-from .plan import describe, make_plan
+from .plan import describe, make_plan, plan_for_task
 from .shots import load
 
 
@@ -55,6 +55,8 @@ def batch_command(args) -> int:
         return 1 if failed_shots else 0
     if args.sheet:
         from .sheet import contact_sheet
+        if not args.sheet.lower().endswith(".png"):
+            raise _core.DrapeError(f"--sheet {args.sheet}: give a .png file")
         print(f"wrote {contact_sheet(plan, args.sheet)}")
         return 0
     if args.flamenco_job:
@@ -77,14 +79,6 @@ def batch_command(args) -> int:
 
 
 def _run_task(listing, task_id: str, threads: int) -> int:
-    parts = task_id.split(":")
-    shot = parts[1] if len(parts) >= 3 else ""
-    if shot in listing.errors:
-        raise _core.DrapeError(f"shot {shot}: {listing.errors[shot]}")
-    listing.shots = [s for s in listing.shots if s.name == shot] or listing.shots
-    plan = make_plan(listing)
-    if shot in plan.errors:
-        raise _core.DrapeError(f"shot {shot}: {plan.errors[shot]}")
-    result = tasks.run(plan, plan.task(task_id), threads)
+    result = tasks.run(*plan_for_task(listing, task_id), threads)
     print(f"{result['id']}: {result['status']} in {result['seconds']:g} s" + (f" ({result['note']})" if result["note"] else ""))
     return 0

@@ -5,19 +5,12 @@ a worker that dies mid-task is replaced by Dask and its task run again elsewhere
 must see the shot list and its out folder at the same paths (a farm's shared storage)."""
 from __future__ import annotations
 
-import functools
 import os
 import time
-from pathlib import Path
 
 from .. import _core
-from .plan import Plan, make_plan
+from .plan import Plan, plan_for_task
 from .shots import load
-
-
-@functools.lru_cache(maxsize=8)
-def _worker_plan(path: str, mtime_ns: int) -> Plan:
-    return make_plan(load(path))
 
 
 def execute(shots_path: str, task_id: str, threads: int) -> dict:
@@ -28,10 +21,11 @@ def execute(shots_path: str, task_id: str, threads: int) -> dict:
     from . import tasks
     worker = get_worker().address
     try:
-        plan = _worker_plan(shots_path, Path(shots_path).stat().st_mtime_ns)
-        return {**tasks.run(plan, plan.task(task_id), threads), "worker": worker}
-    except (_core.DrapeError, OSError) as e:
+        return {**tasks.run(*plan_for_task(load(shots_path), task_id), threads), "worker": worker}
+    except _core.DrapeError as e:
         return {"id": task_id, "status": "failed", "error": str(e), "worker": worker}
+    except Exception as e:  # a bug, or what the worker's machine lacks: still this worker's failure
+        return {"id": task_id, "status": "failed", "error": f"{task_id}: {type(e).__name__}: {e}", "worker": worker}
 
 
 def run(plan: Plan, scheduler: str | None = None, workers: int = 2, retries: int = 2, progress=print) -> dict:
@@ -87,9 +81,20 @@ class _Batch:
         self.attempts[task_id] = self.attempts.get(task_id, 0) + 1
         everyone = list(self.client.scheduler_info()["workers"])
         others = [w for w in everyone if w not in self.failed_on.get(task_id, ())]
-        placement = {"workers": others} if others else {}  # every worker failed it: any will do
+        # A preference, not a restriction: workers come and go (a restarted one has a new address).
+        placement = {"workers": others, "allow_other_workers": True} if others else {}
         self.running.add(self.client.submit(execute, str(self.plan.listing.path), task_id, self.threads,
                                             key=f"{task_id}#{self.attempts[task_id]}", pure=False, **placement))
+
+    def cancel_after(self, task_id: str) -> None:
+        """What waits on a failed task, directly or through others, cannot run: it fails too."""
+        later = [t.id for t in self.plan.tasks if task_id in t.after and t.id in self.waiting]
+        for other in later:
+            del self.waiting[other]
+            self.summary["failed"][other] = f"{other}: not run, {task_id} failed"
+            self.finished += 1
+        for other in later:
+            self.cancel_after(other)
 
     def handle(self, result: dict) -> None:
         task_id, summary = result["id"], self.summary
@@ -106,10 +111,7 @@ class _Batch:
         if result["status"] == "failed":
             summary["failed"][task_id] = result["error"]
             summary["failed_on"][task_id] = self.failed_on[task_id]
-            for later in [t.id for t in self.plan.tasks if task_id in t.after]:  # a failed bake's renders
-                self.waiting.pop(later, None)
-                summary["failed"][later] = f"not run: {task_id} failed"
-                self.finished += 1
+            self.cancel_after(task_id)
         else:
             summary[result["status"]] += 1
             for later, deps in list(self.waiting.items()):

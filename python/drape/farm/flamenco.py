@@ -7,6 +7,7 @@ import shutil
 import sys
 from pathlib import Path
 
+from ..atomic import replacing
 from .plan import Plan
 
 JOB_TYPE_SCRIPT = Path(__file__).with_name("drape_batch.js")
@@ -18,7 +19,10 @@ def write_job_type(folder) -> Path:
     folder = Path(folder)
     if not folder.is_dir():
         raise NotADirectoryError(f"{folder}: no such folder (the 'scripts' folder beside flamenco-manager)")
-    return Path(shutil.copyfile(JOB_TYPE_SCRIPT, folder / JOB_TYPE_SCRIPT.name))
+    path = folder / JOB_TYPE_SCRIPT.name
+    with replacing(path) as partial:
+        shutil.copyfile(JOB_TYPE_SCRIPT, partial)
+    return path
 
 
 def job(plan: Plan, python: str | None = None, priority: int = 50) -> dict:
@@ -32,5 +36,6 @@ def job(plan: Plan, python: str | None = None, priority: int = 50) -> dict:
 
 def write_job(plan: Plan, path, python: str | None = None) -> Path:
     path = Path(path)
-    path.write_text(json.dumps(job(plan, python), indent=1) + "\n")
+    with replacing(path) as partial:
+        partial.write_text(json.dumps(job(plan, python), indent=1) + "\n")
     return path

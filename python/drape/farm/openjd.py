@@ -9,27 +9,33 @@ import json
 import sys
 from pathlib import Path
 
+from .. import _core
+from ..atomic import replacing
 from .plan import Plan
 
 SPEC = "jobtemplate-2023-09"
+MAX_TASKS = 1024  # the most values a task parameter's range may list (the 2023-09 spec)
 
 
 def job_template(plan: Plan) -> dict:
     listing = plan.listing
     steps = []
     for shot in listing.shots:
+        names = {}  # kind -> its steps' names (a step holds at most MAX_TASKS tasks)
         for kind, after in (("bake", None), ("render", "bake"), ("animate", "render")):
             ids = [t.id for t in plan.tasks if t.shot.name == shot.name and t.kind == kind]
-            if not ids:
-                continue
-            step = {"name": f"{kind}-{shot.name}",
-                    "parameterSpace": {"taskParameterDefinitions": [{"name": "Task", "type": "STRING", "range": ids}]},
-                    "script": {"actions": {"onRun": {
-                        "command": "{{Param.Python}}",
-                        "args": ["-m", "drape", "batch", "{{Param.Shots}}", "--task", "{{Task.Param.Task}}"]}}}}
-            if after:
-                step["dependencies"] = [{"dependsOn": f"{after}-{shot.name}"}]
-            steps.append(step)
+            for part, first in enumerate(range(0, len(ids), MAX_TASKS)):
+                name = f"{kind}-{shot.name}" + (f"-{part + 1}" if part else "")
+                names.setdefault(kind, []).append(name)
+                step = {"name": name,
+                        "parameterSpace": {"taskParameterDefinitions": [
+                            {"name": "Task", "type": "STRING", "range": ids[first:first + MAX_TASKS]}]},
+                        "script": {"actions": {"onRun": {
+                            "command": "{{Param.Python}}",
+                            "args": ["-m", "drape", "batch", "{{Param.Shots}}", "--task", "{{Task.Param.Task}}"]}}}}
+                if after:
+                    step["dependencies"] = [{"dependsOn": n} for n in names[after]]
+                steps.append(step)
     return {
         "specificationVersion": SPEC,
         "name": f"Drape batch {listing.path.name}",
@@ -53,6 +59,23 @@ def write(plan: Plan, folder, python: str | None = None) -> tuple[Path, Path]:
     folder.mkdir(parents=True, exist_ok=True)
     stem = plan.listing.path.stem
     template, params = folder / f"{stem}.job.json", folder / f"{stem}.params.json"
-    template.write_text(json.dumps(job_template(plan), indent=1) + "\n")
-    params.write_text(json.dumps({"Shots": str(plan.listing.path), "Python": python or sys.executable}, indent=1) + "\n")
+    job = job_template(plan)
+    _check(job)
+    with replacing(template) as partial:
+        partial.write_text(json.dumps(job, indent=1) + "\n")
+    with replacing(params) as partial:
+        partial.write_text(json.dumps({"Shots": str(plan.listing.path), "Python": python or sys.executable},
+                                      indent=1) + "\n")
     return template, params
+
+
+def _check(job: dict) -> None:
+    """Refuses a template that OpenJD's own model (openjd-model) would not take."""
+    try:
+        from openjd.model import DecodeValidationError, decode_job_template
+    except ImportError:  # openjd-model is in Drape's .venv; elsewhere the farm checks it
+        return
+    try:
+        decode_job_template(template=job)
+    except DecodeValidationError as e:
+        raise _core.DrapeError(f"the Open Job Description template is not valid: {str(e).splitlines()[0]}") from None

@@ -4,6 +4,7 @@ their bake. Task ids and output paths follow from the shot list alone, so every 
 every rerun names the same task and the same files."""
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import json
@@ -47,19 +48,49 @@ class Plan:
                 "errors": self.errors}
 
 
+def _stat(path) -> tuple:
+    st = Path(path).stat()
+    return str(path), st.st_size, st.st_mtime_ns
+
+
+def load_avatar(path):
+    """The avatar file, read once per process while the file stays as it was (a long-lived farm
+    worker sees a replaced file)."""
+    return _load_avatar(*_stat(path))
+
+
 @functools.lru_cache(maxsize=16)
-def load_avatar(path: str):
+def _load_avatar(path: str, size: int, mtime_ns: int):
     from ..avatar import load
     return load(path)
 
 
-@functools.lru_cache(maxsize=64)
 def shot_motion(shot: Shot):
     """The shot's motion on its avatar's rig at the model's rate (what is baked and rendered)."""
+    return _shot_motion(shot, _stat(shot.avatar), _stat(shot.motion))
+
+
+@functools.lru_cache(maxsize=64)
+def _shot_motion(shot: Shot, avatar_stat: tuple, motion_stat: tuple):
     from ..motion import read_bvh
     from ..render_avatar import motion_on_rig
-    avatar = load_avatar(str(shot.avatar))
+    avatar = load_avatar(shot.avatar)
     return motion_on_rig(read_bvh(str(shot.motion)), avatar.rig, avatar.require_dynamics().frame_rate, shot.groups)
+
+
+def plan_for_task(listing: ShotList, task_id: str) -> tuple[Plan, Task]:
+    """The plan of just the task's shot (what an engine needs to run one task), and the task;
+    DrapeError with the shot's own error when it has one."""
+    parts = task_id.split(":")
+    name = parts[1] if len(parts) >= 3 else ""
+    for label, message in listing.errors.items():
+        if label == name or label.startswith(name + " (#"):
+            raise _core.DrapeError(f"shot {label}: {message}")
+    shots = [s for s in listing.shots if s.name == name]
+    plan = make_plan(dataclasses.replace(listing, shots=shots or listing.shots, errors={}))
+    if name in plan.errors:
+        raise _core.DrapeError(f"shot {name}: {plan.errors[name]}")
+    return plan, plan.task(task_id)
 
 
 def make_plan(listing: ShotList) -> Plan:
@@ -91,7 +122,7 @@ def make_plan(listing: ShotList) -> Plan:
 def _frames(shot: Shot) -> tuple[int, int]:
     if shot.blend is not None:
         return shot.frames
-    avatar = load_avatar(str(shot.avatar))
+    avatar = load_avatar(shot.avatar)
     if shot.render and avatar.gaussian_model is None:
         raise _core.DrapeError(f"{shot.avatar}: the avatar holds no decoder, so it cannot be rendered; "
                                "set render = false to bake only")

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _core
+from ..atomic import replacing
 from .plan import Plan
 from .tasks import outputs
 
@@ -41,5 +42,6 @@ def contact_sheet(plan: Plan, path, columns: int = 6, cell: int = 160) -> Path:
     if not found:
         raise _core.DrapeError(f"{plan.listing.path}: no frames rendered yet in {plan.listing.out}")
     path = Path(path)
-    sheet.save(path)
+    with replacing(path) as partial:
+        sheet.save(partial)
     return path

@@ -12,8 +12,8 @@ from pathlib import Path
 from .. import _core
 
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,47}")  # a folder name and an OpenJD step name
-INIT = re.compile(r"rest|bank:\d+|seed:\d+")
-TOP_KEYS = {"out", "chunk", "checkpoint", "blender", "blender_addon", "defaults", "shots"}
+INIT = re.compile(r"rest|bank:[0-9]+|seed:[0-9]+")
+TOP_KEYS = {"out", "chunk", "checkpoint", "defaults", "shots"}
 SHOT_KEYS = {"name", "avatar", "motion", "blend", "avatar_object", "frames", "stiffness", "damping",
              "pose_response", "init", "seeds", "render", "animation", "camera", "resolution", "samples", "format",
              "groups"}
@@ -60,16 +60,16 @@ class ShotList:
     checkpoint: int   # bake steps between saved states
     shots: list[Shot]
     errors: dict[str, str] = field(default_factory=dict)  # shot label -> why it cannot run
-    blender: str = "blender -b"           # the command that runs .blend shots' tasks
-    blender_addon: str = "drape_blender"  # the add-on's module there (bl_ext.user_default.drape_blender ...)
 
 
 def read(path) -> dict:
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_bytes().decode("utf-8")
     except OSError as e:
         raise _core.DrapeError(f"{path}: cannot read the shot list ({e.strerror or e})") from None
+    except UnicodeDecodeError as e:
+        raise _core.DrapeError(f"{path}: the shot list is not UTF-8 text ({e.reason} at byte {e.start})") from None
     try:
         if path.suffix.lower() == ".json":
             data = json.loads(text)
@@ -101,25 +101,23 @@ def load(path) -> ShotList:
     out = data.get("out", f"{path.stem}-out")
     if not isinstance(out, str) or not out:
         raise _core.DrapeError(f"{path}: 'out' must be a folder path")
-    blender = {key: data.get(key, default) for key, default in (("blender", "blender -b"),
-                                                                 ("blender_addon", "drape_blender"))}
-    if not all(isinstance(v, str) and v.strip() for v in blender.values()):
-        raise _core.DrapeError(f"{path}: 'blender' and 'blender_addon' must be non-empty strings")
     listing = ShotList(path, (path.parent / out).resolve(), _positive(data, "chunk", 10, path),
-                       _positive(data, "checkpoint", 100, path), [], **blender)
-    seen = set()
+                       _positive(data, "checkpoint", 100, path), [])
+    seen = set()  # names in lower case: folders of names that differ in case alone collide on some systems
     for k, entry in enumerate(shots, 1):
         label = entry.get("name") if isinstance(entry, dict) and isinstance(entry.get("name"), str) else f"#{k}"
         try:
             if not isinstance(entry, dict):
                 raise ValueError("a shot must be a table (object)")
-            shot = _shot({**defaults, **entry}, path.parent)
-            if shot.name in seen:
-                raise ValueError(f"the name '{shot.name}' is used by an earlier shot")
-            seen.add(shot.name)
+            shot = _shot({**defaults, **entry}, path.parent, own=set(entry))
+            if shot.name.lower() in seen:
+                raise ValueError(f"the name '{shot.name}' is used by an earlier shot (names are compared ignoring case)")
+            seen.add(shot.name.lower())
             listing.shots.append(shot)
         except ValueError as e:
-            listing.errors[label if label not in seen else f"{label} (#{k})"] = str(e)
+            if label in listing.errors or label.lower() in seen:
+                label = f"{label} (#{k})"
+            listing.errors[label] = str(e)
     return listing
 
 
@@ -130,8 +128,12 @@ def _positive(data, key, default, path) -> int:
     return value
 
 
-def _shot(entry: dict, base: Path) -> Shot:
-    """A Shot from one entry with the defaults merged in; ValueError names what is wrong."""
+AVATAR_SHOT_KEYS = ("motion", "camera", "resolution", "samples", "groups", "animation")
+
+
+def _shot(entry: dict, base: Path, own: set) -> Shot:
+    """A Shot from one entry with the defaults merged in (`own`: the keys the entry itself
+    gives); ValueError names what is wrong."""
     unknown = set(entry) - SHOT_KEYS
     if unknown:
         raise ValueError(f"unknown key(s) {', '.join(sorted(unknown))}")
@@ -141,8 +143,13 @@ def _shot(entry: dict, base: Path) -> Shot:
                          f"got {name!r}")
     kw = {"name": name}
     if "blend" in entry:
-        if "avatar" in entry or "motion" in entry:
+        if "avatar" in own or "motion" in own:
             raise ValueError("give either blend (a saved shot) or avatar and motion, not both")
+        ignored = sorted(k for k in AVATAR_SHOT_KEYS if k in own)
+        if ignored:
+            raise ValueError(f"{', '.join(ignored)}: not for a .blend shot, which renders through its scene's camera "
+                             "and settings")
+        entry = {k: v for k, v in entry.items() if k not in AVATAR_SHOT_KEYS + ("avatar",)}  # defaults for avatar shots
         kw["blend"] = _file(entry, "blend", base, (".blend",))
         kw["avatar_object"] = _string(entry, "avatar_object", "")
         if "frames" not in entry:

@@ -36,6 +36,9 @@ def run(plan: Plan, task: Task, threads: int = 0) -> dict:
         if is_done(plan, task):
             status = "skipped"
         else:
+            # What says "done" goes first: outputs half remade would otherwise pass under the old
+            # marker if the settings went back to what it was made with.
+            done_file(plan, task).unlink(missing_ok=True)
             if task.kind == "animate":
                 _animate(plan, task)
             elif task.shot.blend is not None:
@@ -77,23 +80,28 @@ def animation(plan: Plan, task: Task) -> Path:
 
 
 def stored_fingerprint(path: Path) -> str | None:
-    """The fingerprint an output carries (None: missing or unreadable, so not done)."""
+    """The fingerprint an output carries (None: missing, damaged or not one of ours, so not done)."""
     try:
         if path.suffix == ".json":
-            return json.loads(path.read_text())["fingerprint"]
+            return str(json.loads(path.read_bytes())["fingerprint"])
         with np.load(path, allow_pickle=False) as data:
             return str(data["fingerprint"])
-    except (OSError, ValueError, KeyError, TypeError):
+    except Exception:  # whatever a truncated or foreign file raises (EOFError, BadZipFile, ...)
         return None
 
 
+def done_file(plan: Plan, task: Task) -> Path:
+    """The output that carries the task's fingerprint, written after the others."""
+    if task.kind == "bake":
+        path = outputs(plan, task)[0]
+        return path.with_suffix(".json") if task.shot.blend is not None else path
+    return marker(plan, task)
+
+
 def is_done(plan: Plan, task: Task) -> bool:
-    files = outputs(plan, task)
-    if task.shot.blend is not None and task.kind == "bake":
-        files.append(files[0].with_suffix(".json"))  # the .blend's fingerprint, written after it
-    if not all(f.is_file() for f in files):
+    if not all(f.is_file() for f in outputs(plan, task)):
         return False
-    return stored_fingerprint(files[-1]) == fingerprint(task)
+    return stored_fingerprint(done_file(plan, task)) == fingerprint(task)
 
 
 def _save_latents(path: Path, z: np.ndarray, v: np.ndarray, frame_rate: float, first: int, key: str) -> None:
@@ -113,9 +121,14 @@ def _bake(plan: Plan, task: Task, threads: int) -> str:
     z = v = None
     note = ""
     if stored_fingerprint(checkpoint) == key:
-        with np.load(checkpoint, allow_pickle=False) as data:
-            z, v = data["z"], data["v"]
-        note = f"resumed the bake at frame {first + len(z) - 1}"
+        try:
+            with np.load(checkpoint, allow_pickle=False) as data:
+                z, v = np.asarray(data["z"], np.float32), np.asarray(data["v"], np.float32)
+            if z.ndim != 2 or z.shape != v.shape or not 1 <= len(z) <= len(features) or not np.isfinite(z).all():
+                raise ValueError("not a state of this bake")
+            note = f"resumed the bake at frame {first + len(z) - 1}"
+        except Exception:  # damaged: start again
+            z = v = None
     step = plan.listing.checkpoint
     while z is None or len(z) < len(features):
         if z is None:
