@@ -5,7 +5,6 @@
 
 #include "bindings.hpp"
 #include "convert.hpp"
-#include "drape/io/image.hpp"
 #include "drape/render/depth_order.hpp"
 #include "drape/render/splat.hpp"
 
@@ -61,28 +60,6 @@ py::array_t<float> shaped(PooledVector<float>&& v, const py::array& like) {
   return owning_array(std::move(v), std::vector<py::ssize_t>(like.shape(), like.shape() + like.ndim()));
 }
 
-void write_layers(const std::string& path, const FloatArray& rgb, const std::optional<FloatArray>& alpha,
-                  const std::optional<FloatArray>& depth, const std::optional<FloatArray>& median_depth) {
-  if (rgb.ndim() != 3 || rgb.shape(2) != 3) throw Error("rgb must have shape (height, width, 3)");
-  RenderImage img;
-  img.height = int(rgb.shape(0));
-  img.width = int(rgb.shape(1));
-  img.rgb.assign(rgb.data(), rgb.data() + rgb.size());
-  const auto layer = [&](const std::optional<FloatArray>& a, const char* name) {
-    if (!a) return PooledVector<float>();
-    check_shape(*a, {img.height, img.width}, name);
-    return PooledVector<float>(a->data(), a->data() + a->size());
-  };
-  img.alpha = layer(alpha, "alpha");
-  img.depth = layer(depth, "depth");
-  img.median_depth = layer(median_depth, "median_depth");
-  if ((depth.has_value() != median_depth.has_value()) || (depth && !alpha))
-    throw Error("give the depth layers together, with alpha");
-  const ImageLayers layers = depth ? ImageLayers::kAll : alpha ? ImageLayers::kColourAlpha : ImageLayers::kColour;
-  py::gil_scoped_release release;
-  write_image(path, img, layers);
-}
-
 // Binds a call whose leading arguments are the Gaussians, the camera and the render options.
 template <class F, class... More>
 void def_render_call(py::module_& m, const char* name, F&& f, const char* doc, More&&... more) {
@@ -117,9 +94,6 @@ void bind_render(py::module_& m) {
       py::arg("means"), py::arg("forward"),
       "Indices of the Gaussians from the farthest to the nearest along the unit view direction `forward` "
       "(the order back-to-front blending draws them in).");
-  m.def("write_image", &write_layers, py::arg("path"), py::arg("rgb"), py::arg("alpha") = py::none(),
-        py::arg("depth") = py::none(), py::arg("median_depth") = py::none(),
-        "Writes a rendered image through OpenImageIO: .png (RGB or RGBA, 8-bit) or .exr (float, with depth layers).");
   def_render_call(
       m, "render_gaussians",
       [](const FloatArray& means, const FloatArray& rotations, const FloatArray& scales, const FloatArray& opacities,

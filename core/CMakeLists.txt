@@ -26,7 +26,6 @@ add_library(drape_core STATIC
   src/io/rig_format.cpp
   src/io/rig_file.cpp
   src/io/file.cpp
-  src/io/image.cpp
   src/render/project.cpp
   src/render/tiles.cpp
   src/render/rasterize.cpp
@@ -84,8 +83,12 @@ target_link_libraries(drape_core PRIVATE ${DRAPE_OPENBLAS_STATIC})
 # library, as OpenImageIO is; the add-on runs where Debian's runtime packages are installed.
 find_package(embree 3 REQUIRED)
 target_link_libraries(drape_core PRIVATE embree)
-target_link_libraries(drape_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json
-                      PkgConfig::OpenImageIO)
+target_link_libraries(drape_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json)
+# Image files, through OpenImageIO, in a library of their own: OpenImageIO brings some 260 shared
+# libraries that take about 0.4 s to load, which only what writes images (drape._image) pays.
+add_library(drape_image STATIC src/io/image.cpp)
+target_link_libraries(drape_image PUBLIC drape_core PRIVATE PkgConfig::OpenImageIO)
+target_compile_options(drape_image PRIVATE -Wall -Wextra -Wpedantic)
 # GCC 12 reports false maybe-uninitialized warnings inside its AVX-512 headers (through Eigen, in
 # DRAPE_ARCH=native builds on such machines).
 target_compile_options(drape_core PRIVATE -Wall -Wextra -Wpedantic -Wno-maybe-uninitialized)

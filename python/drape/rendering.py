@@ -76,6 +76,8 @@ def write_image(path, image: RenderedImage, depth: bool = True) -> None:
     RGBA at 8 bits with the colour divided by alpha (straight alpha), clamped to [0, 1]. Both
     read the colour as premultiplied, which holds for renders over the default black
     background; over another one, write rgb - (1 - alpha) * background instead."""
+    from . import _image  # OpenImageIO: loaded on the first image written, not with the package
+
     exr = str(path).lower().endswith(".exr")
-    _core.write_image(str(path), image.rgb, image.alpha, image.depth if depth and exr else None,
-                      image.median_depth if depth and exr else None)
+    _image.write_image(str(path), image.rgb, image.alpha, image.depth if depth and exr else None,
+                       image.median_depth if depth and exr else None)

@@ -19,7 +19,7 @@ add_executable(drape_tests
   test_buffer_pool.cpp
   test_simd.cpp
 )
-target_link_libraries(drape_tests PRIVATE drape_core GTest::gtest_main)
+target_link_libraries(drape_tests PRIVATE drape_core drape_image GTest::gtest_main)
 # Internal headers of the core, for tests of its inner stages.
 target_include_directories(drape_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
 target_link_libraries(drape_tests PRIVATE nlohmann_json::nlohmann_json PkgConfig::OpenImageIO)

@@ -231,3 +231,23 @@ def test_an_x86_64_cpu_older_than_v2_is_named_before_the_core_loads():
     assert cpu.missing_x86_64_v2(core2) == ["popcnt", "sse4_1", "sse4_2"]
     assert cpu.missing_x86_64_v2("no flags here") == []
     cpu.check_cpu()  # this machine runs the core
+
+
+def test_importing_drape_does_not_load_openimageio_until_an_image_is_written(tmp_path):
+    """OpenImageIO's libraries take ~0.4 s to load: every CLI call and farm task paid it before
+    drape._image held them."""
+    import subprocess
+    import sys
+    script = f"""
+import dataclasses, numpy as np, drape, drape.cli
+from drape import rendering
+def loaded(): return "libOpenImageIO" in open("/proc/self/maps").read()
+before = loaded()
+fields = {{f.name: None for f in dataclasses.fields(rendering.RenderedImage)}}
+image = rendering.RenderedImage(**{{**fields, "rgb": np.zeros((4, 4, 3), np.float32), "alpha": np.ones((4, 4), np.float32)}})
+drape.write_image({str(tmp_path / "x.png")!r}, image)
+print(before, loaded())
+"""
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert r.stdout.split() == ["False", "True"], r.stdout + r.stderr
+    assert (tmp_path / "x.png").stat().st_size > 0
