@@ -376,6 +376,12 @@ def test_the_cli_batch_fails_the_broken_shot_alone_and_reruns_skip(folder):
     r = subprocess.run([sys.executable, "-m", "drape", "batch", str(listing), "--task", "bake:shot0:seed7"],
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 1 and "no task 'bake:shot0:seed7'" in r.stderr, r.stderr
+    r = subprocess.run([sys.executable, "-m", "drape", "batch", str(listing), "--task", "bake:broken:rest"],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 1 and "shot broken: motion 'missing.bvh': no such file" in r.stderr, r.stderr
+    r = subprocess.run([sys.executable, "-m", "drape", "batch", str(listing), "--scheduler", "nonsense"],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 1 and "--scheduler nonsense:" in r.stderr and "tcp://HOST:PORT" in r.stderr, r.stderr
     assert plan.tasks  # the two-seed plan of the same list names its tasks the same way
     assert {t.id for t in farm_plan.make_plan(shots.load(listing)).tasks} < {t.id for t in plan.tasks}
 

@@ -40,7 +40,11 @@ def run(plan: Plan, scheduler: str | None = None, workers: int = 2, retries: int
     else:
         cluster, threads = None, 0  # a farm machine's worker uses all its cores
     try:
-        with Client(cluster or scheduler) as client:
+        try:
+            client = Client(cluster or scheduler)
+        except ValueError as e:  # an address Dask cannot parse
+            raise _core.DrapeError(f"--scheduler {scheduler}: {e} (give tcp://HOST:PORT)") from None
+        with client:
             return _Batch(plan, client, threads, retries, progress).run()
     finally:
         if cluster is not None:
