@@ -5,6 +5,7 @@
 #include <pybind11/stl.h>
 
 #include <optional>
+#include <string>
 
 #include "convert.hpp"
 #include "drape/error.hpp"
@@ -43,8 +44,11 @@ void write_layers(const std::string& path, const FloatArray& rgb, const std::opt
 PYBIND11_MODULE(_image, m) {
   m.doc() = "Image files of Drape's renders (OpenImageIO). Use drape.write_image rather than this module.";
   // The same exception class as drape._core's, so callers catch one DrapeError.
+  // _core of the same package: drape._core, or inside the Blender add-on drape_blender.drape._core.
   // A handle that is never released: a static py::object would be destroyed after Python is.
-  static const py::handle error = py::object(py::module_::import("drape._core").attr("DrapeError")).release();
+  const std::string name = py::str(m.attr("__name__"));
+  const std::string core = name.substr(0, name.rfind('.') + 1) + "_core";
+  static const py::handle error = py::object(py::module_::import(core.c_str()).attr("DrapeError")).release();
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);

@@ -246,8 +246,11 @@ before = loaded()
 fields = {{f.name: None for f in dataclasses.fields(rendering.RenderedImage)}}
 image = rendering.RenderedImage(**{{**fields, "rgb": np.zeros((4, 4, 3), np.float32), "alpha": np.ones((4, 4), np.float32)}})
 drape.write_image({str(tmp_path / "x.png")!r}, image)
-print(before, loaded())
+try:
+    drape.write_image({str(tmp_path / "x.bmp")!r}, image)
+except drape.DrapeError as e:  # _image's errors are _core's DrapeError (the add-on's own, inside Blender)
+    print(before, loaded(), "bmp" in str(e))
 """
     r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
-    assert r.stdout.split() == ["False", "True"], r.stdout + r.stderr
+    assert r.stdout.split() == ["False", "True", "True"], r.stdout + r.stderr
     assert (tmp_path / "x.png").stat().st_size > 0
