@@ -145,4 +145,4 @@ bench: build
 	$(VPY) -m drape bench dynamics
 
 clean:
-	rm -rf $(BUILD) python/drape/_core*.so $(EXAMPLE)
+	rm -rf $(BUILD) python/drape/_core*.so python/drape/_image*.so $(EXAMPLE)

@@ -18,8 +18,9 @@ def files(folder: pathlib.Path):
 
 def main(out: str) -> None:
     addon, package, shaders = ROOT / "addon" / "drape_blender", ROOT / "python" / "drape", ROOT / "shaders"
-    if not list(package.glob("_core*.so")):
-        sys.exit(f"{package}: no compiled _core module; run `make build` first")
+    for module in ("_core", "_image"):
+        if not list(package.glob(f"{module}*.so")):
+            sys.exit(f"{package}: no compiled {module} module; run `make build` first")
     target = pathlib.Path(out)
     target.parent.mkdir(parents=True, exist_ok=True)
     partial = target.with_suffix(".zip.partial")

@@ -49,7 +49,9 @@ PYBIND11_MODULE(_image, m) {
   const std::string name = py::str(m.attr("__name__"));
   const std::string core = name.substr(0, name.rfind('.') + 1) + "_core";
   static const py::handle error = py::object(py::module_::import(core.c_str()).attr("DrapeError")).release();
-  py::register_exception_translator([](std::exception_ptr p) {
+  // Local to this module: a global translator would catch _core's drape::Error (NonFiniteError
+  // included) before _core's own translators do.
+  py::register_local_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const drape::Error& e) {

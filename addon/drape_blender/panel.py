@@ -111,6 +111,7 @@ class DRAPE_PT_sidebar(bpy.types.Panel):
         if avatar is None:
             self.layout.label(text="Select a Drape avatar", icon="INFO")
             self.layout.operator("drape.import_avatar", icon="IMPORT")
+            draw_farm(self.layout)
         else:
             draw_avatar(self.layout, avatar)
             draw_rendering(self.layout, context.scene)

@@ -8,7 +8,7 @@ import pytest
 import drape
 from drape import procedural
 
-from conftest import MOCAP
+from conftest import EXAMPLE, MOCAP
 
 
 def test_load_reports_untrained(example):
@@ -250,7 +250,11 @@ try:
     drape.write_image({str(tmp_path / "x.bmp")!r}, image)
 except drape.DrapeError as e:  # _image's errors are _core's DrapeError (the add-on's own, inside Blender)
     print(before, loaded(), "bmp" in str(e))
+try:  # and _core's own errors keep their types once _image is loaded
+    drape.load({str(EXAMPLE)!r}).dynamics.rollout(features=np.full((50, 96), 3, np.float32), stiffness=1e30, damping=0)
+except drape.NonFiniteError:
+    print("NonFiniteError")
 """
     r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
-    assert r.stdout.split() == ["False", "True", "True"], r.stdout + r.stderr
+    assert r.stdout.split() == ["False", "True", "True", "NonFiniteError"], r.stdout + r.stderr
     assert (tmp_path / "x.png").stat().st_size > 0

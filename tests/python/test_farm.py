@@ -507,3 +507,50 @@ animation = "gif"
     assert list(steps) == ["bake-a", "render-a", "render-a-2", "animate-a"]
     assert [len(steps[n]["parameterSpace"]["taskParameterDefinitions"][0]["range"]) for n in steps] == [3, 1024, 116, 3]
     assert steps["animate-a"]["dependencies"] == [{"dependsOn": "render-a"}, {"dependsOn": "render-a-2"}]
+
+
+def test_a_retry_held_to_workers_that_all_left_goes_to_any_worker(folder):
+    """A retry goes only to workers it has not failed on; if those all leave (a restarted worker
+    returns under a new address), the driver sends it again unrestricted instead of waiting."""
+    from drape.farm import dask_engine
+
+    class Future:
+        def __init__(self, key, placement):
+            self.key, self.placement, self.cancelled = key, placement, False
+
+        def done(self):
+            return False
+
+        def cancel(self):
+            self.cancelled = True
+
+    class Client:
+        workers = {"tcp://a": {}, "tcp://b": {}}
+        submitted = []
+
+        def scheduler_info(self):
+            return {"workers": dict(self.workers)}
+
+        def submit(self, fn, shots, task_id, threads, key, pure, **placement):
+            self.submitted.append(Future(key, placement))
+            return self.submitted[-1]
+
+    plan = farm_plan.make_plan(shots.load(write(folder, "stranded.toml", f"""[[shots]]
+name = "a"
+avatar = "{AVATAR}"
+motion = "walk.bvh"
+frames = [0, 3]
+render = false
+""")))
+    client = Client()
+    batch = dask_engine._Batch(plan, client, 1, 2, lambda line: None)
+    batch.submit("bake:a:rest")
+    batch.handle({"id": "bake:a:rest", "status": "failed", "error": "x", "worker": "tcp://a"})
+    retry = client.submitted[-1]
+    assert retry.placement == {"workers": ["tcp://b"]} and batch.summary["retried"] == 1
+    batch.free_stranded()
+    assert not retry.cancelled  # b is still there
+    client.workers = {"tcp://a": {}, "tcp://c": {}}  # b restarted as c
+    batch.free_stranded()
+    assert retry.cancelled and client.submitted[-1].placement == {} and batch.attempts["bake:a:rest"] == 2
+    assert client.submitted[-1] in batch.running and retry not in batch.running

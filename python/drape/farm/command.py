@@ -58,7 +58,7 @@ def batch_command(args) -> int:
         if not args.sheet.lower().endswith(".png"):
             raise _core.DrapeError(f"--sheet {args.sheet}: give a .png file")
         print(f"wrote {contact_sheet(plan, args.sheet)}")
-        return 0
+        return 1 if failed_shots else 0
     if args.flamenco_job:
         from . import flamenco
         print(f"wrote {flamenco.write_job(plan, args.flamenco_job)} ({len(plan.tasks)} tasks)")

@@ -12,6 +12,8 @@ from .. import _core
 from .plan import Plan, plan_for_task
 from .shots import load
 
+STRANDED_CHECK_S = 5.0  # how often the driver looks for retries whose workers have all gone
+
 
 def execute(shots_path: str, task_id: str, threads: int) -> dict:
     """What a worker runs: the task by id from the shot list as the worker reads it. Failures
@@ -58,6 +60,8 @@ class _Batch:
         self.plan, self.client, self.threads, self.retries, self.progress = plan, client, threads, retries, progress
         self.waiting = {t.id: set(t.after) for t in plan.tasks}
         self.attempts, self.failed_on, self.running = {}, {}, set()
+        self.restricted = {}  # future key -> the workers a retry was held to
+        self.submissions = 0
         self.summary = {"done": 0, "skipped": 0, "failed": {}, "failed_on": {}, "retried": 0, "tasks": []}
         self.finished, self.started = 0, time.perf_counter()
 
@@ -68,7 +72,11 @@ class _Batch:
             if not deps:
                 self.submit(task_id)
         while self.running:
-            done, _ = wait(list(self.running), return_when="FIRST_COMPLETED")
+            try:
+                done, _ = wait(list(self.running), timeout=STRANDED_CHECK_S, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                self.free_stranded()
+                continue
             for future in done:
                 self.running.discard(future)
                 try:
@@ -81,14 +89,30 @@ class _Batch:
         self.summary["seconds"] = round(time.perf_counter() - self.started, 3)
         return self.summary
 
-    def submit(self, task_id: str) -> None:
-        self.attempts[task_id] = self.attempts.get(task_id, 0) + 1
+    def submit(self, task_id: str, anywhere: bool = False) -> None:
+        """Sends the task out; a retry goes only to workers it has not failed on, when any is left."""
+        if not anywhere:
+            self.attempts[task_id] = self.attempts.get(task_id, 0) + 1
         everyone = list(self.client.scheduler_info()["workers"])
         others = [w for w in everyone if w not in self.failed_on.get(task_id, ())]
-        # A preference, not a restriction: workers come and go (a restarted one has a new address).
-        placement = {"workers": others, "allow_other_workers": True} if others else {}
-        self.running.add(self.client.submit(execute, str(self.plan.listing.path), task_id, self.threads,
-                                            key=f"{task_id}#{self.attempts[task_id]}", pure=False, **placement))
+        placement = {"workers": others} if others and task_id in self.failed_on and not anywhere else {}
+        self.submissions += 1
+        future = self.client.submit(execute, str(self.plan.listing.path), task_id, self.threads,
+                                    key=f"{task_id}#{self.submissions}", pure=False, **placement)
+        if placement:
+            self.restricted[future.key] = set(others)
+        self.running.add(future)
+
+    def free_stranded(self) -> None:
+        """A retry held to workers that have all left (a restarted worker comes back under a new
+        address) would wait for ever: it is sent again to any worker."""
+        alive = set(self.client.scheduler_info()["workers"])
+        for future in list(self.running):
+            held = self.restricted.get(future.key)
+            if held is not None and held.isdisjoint(alive) and not future.done():
+                future.cancel()
+                self.running.discard(future)
+                self.submit(future.key.rsplit("#", 1)[0], anywhere=True)
 
     def cancel_after(self, task_id: str) -> None:
         """What waits on a failed task, directly or through others, cannot run: it fails too."""

@@ -200,8 +200,9 @@ def _shot(entry: dict, base: Path, own: set) -> Shot:
         if not (_whole(entry["samples"]) and 1 <= entry["samples"] <= 4):
             raise ValueError(f"samples must be 1-4 (rays per pixel side), got {entry['samples']!r}")
         kw["samples"] = entry["samples"]
-    if "groups" in entry:
-        kw["groups"] = _string(entry, "groups", "")
+    if "groups" in entry:  # a preset's name, or a JSON file beside the list
+        groups = _string(entry, "groups", "")
+        kw["groups"] = str(_file(entry, "groups", base, (".json",))) if groups.lower().endswith(".json") else groups
     return Shot(**kw)
 
 

@@ -6,7 +6,7 @@ what it was made from, so a rerun skips a task whose outputs are there and curre
 killed halfway leaves nothing that passes for done:
 - a bake writes latents.npz (z, v, frame_rate, first_frame, fingerprint) at its end, and every
   `checkpoint` steps latents.checkpoint.npz, from which a rerun continues the rollout exactly;
-- a render task writes its frames, then a marker frames/.done-FIRST-LAST.json; until the marker
+- a render task writes its frames, then a marker frames/.done-FFFF-LLLL.json; until the marker
   is there the chunk counts as not done, and a rerun renders it again;
 - an animation task (after every chunk of its variant) writes SHOT-VARIANT.gif (or .mp4), then
   its marker .done-SHOT-VARIANT.gif.json."""
