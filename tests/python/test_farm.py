@@ -382,7 +382,7 @@ def test_the_cli_batch_fails_the_broken_shot_alone_and_reruns_skip(folder):
     r = subprocess.run([sys.executable, "-m", "drape", "batch", str(listing), "--scheduler", "nonsense"],
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 1 and "--scheduler nonsense:" in r.stderr and "tcp://HOST:PORT" in r.stderr, r.stderr
-    assert plan.tasks  # the two-seed plan of the same list names its tasks the same way
+    # The one-seed list's tasks are named as the two-seed plan of the same list named them.
     assert {t.id for t in farm_plan.make_plan(shots.load(listing)).tasks} < {t.id for t in plan.tasks}
 
 
