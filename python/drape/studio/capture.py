@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from .. import _core, motion_library, procedural
+from ..atomic import replacing
 from ..motion import write_bvh
 from .presets import CaptureSettings
 
@@ -66,9 +67,8 @@ def capture(out: str | os.PathLike, settings: CaptureSettings, motion: str = "sp
     if done["frontal_coverage"] < 1.0:
         progress(f"warning: the frontal camera sees the character's root in only {done['frontal_coverage']:.0%} "
                  "of the frames; latents from the others are empty")
-    partial = out / "meta.json.partial"  # written last, and whole: its presence means complete
-    partial.write_text(json.dumps(meta, indent=1))
-    os.replace(partial, out / "meta.json")
+    with replacing(out / "meta.json") as partial:  # written last, and whole: its presence means complete
+        partial.write_text(json.dumps(meta, indent=1))
     return meta
 
 

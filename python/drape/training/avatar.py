@@ -28,6 +28,7 @@ import torch
 import torch.nn.functional as F
 
 from .. import _core
+from ..atomic import replacing
 from ..avatar_template import template_rig
 from ..models.decoder import DecoderConfig
 from ..models.gaussian_avatar import GaussianAvatar
@@ -201,10 +202,9 @@ def view_loss(model, data: AvatarData, capture: int, frame: int, camera, schedul
 
 
 def save_checkpoint(path, model, opt, iteration, config, schedule):
-    tmp = f"{path}.tmp"
-    torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "iteration": iteration,
-                "config": config.to_dict(), "pose_only": schedule.pose_only}, tmp)
-    os.replace(tmp, path)
+    with replacing(path) as partial:
+        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "iteration": iteration,
+                    "config": config.to_dict(), "pose_only": schedule.pose_only}, partial)
 
 
 def train(data: AvatarData, config: DecoderConfig, schedule: Schedule = Schedule(), progress=print,
