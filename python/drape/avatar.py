@@ -54,7 +54,7 @@ class Dynamics:
 
     def initial_state(self, init: InitSpec = "rest") -> np.ndarray:
         """(batch, d_z) initial latents from "rest" (z_ref), "bank:N" (row N of the latent bank),
-        "seed:N" (a standard-normal draw, the latents' standardized distribution) or an array of
+        "seed:N" (a normal draw with the latent bank's spread in each dimension) or an array of
         shape (d_z,) or (batch, d_z)."""
         if isinstance(init, np.ndarray) or not isinstance(init, str):
             z0 = np.asarray(init, dtype=np.float32)
@@ -74,7 +74,8 @@ class Dynamics:
                 raise _core.DrapeError(f"latent bank row {row} does not exist (the bank has {self.bank_size} rows)")
             return self._model.latent_bank[row][None].copy()
         rng = np.random.default_rng(int(match.group(3)))
-        return rng.standard_normal((1, self.latent_dim)).astype(np.float32)
+        spread = self._model.latent_bank.std(axis=0) if self.bank_size > 1 else np.ones(self.latent_dim)
+        return (rng.standard_normal((1, self.latent_dim)) * spread).astype(np.float32)
 
     def joint_groups_for(self, joint_names, groups: GroupSpec = None) -> _core.JointGroups:
         """How a skeleton's joints map to the 14 groups: `groups` when given, else the model's own

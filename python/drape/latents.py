@@ -1,6 +1,13 @@
-"""The residual latent (paper §3.2): image features of the frontal view, then PCA and
-per-dimension standardization over the training frames. z_ref is the first training frame's
-latent; the training latents form the latent bank.
+"""The residual latent (paper §3.2): image features of the frontal view, then PCA over the
+training frames, the components scaled by one common factor so that a latent's mean square is 1
+per dimension. z_ref is the first training frame's latent; the training latents form the latent
+bank.
+
+The components keep their relative spread (the first few, the skirt's swing, several units; the
+last, mostly the checker's aliasing, a fraction of one) so that a latent error weighs what it
+changes in the features. Whitened latents, each component scaled to unit spread, gave the last
+hundred components, which hold a tenth of the features' variance, most of the weight in every
+latent MSE (training loss and evaluation alike); docs/dynamics-evaluation.md has the figures.
 
 SAPIENS is not available here. Feature extractors are pluggable (`EXTRACTORS`); the default,
 `masked_crop`, takes a window around the pelvis in the frontal view, sized in metres so it does
@@ -86,7 +93,8 @@ def features(capture, frames=None, extractor_name: str = "masked_crop", settings
 def fit(train_features: np.ndarray, latent_dim: int = 128, extractor_name: str = "masked_crop",
         settings: dict | None = None, epsilon: float = 1e-6) -> _core.LatentSpace:
     """PCA over the training frames' features, keeping up to latent_dim components (fewer when
-    the frames span fewer), then the per-dimension statistics of the projected features."""
+    the frames span fewer), centred, and one scale for all of them: the root mean square of the
+    projected features' per-dimension spreads."""
     f = np.asarray(train_features, dtype=np.float64)
     if f.ndim != 2 or len(f) < 2:
         raise _core.DrapeError("fitting the latent space needs at least two training frames")
@@ -101,10 +109,10 @@ def fit(train_features: np.ndarray, latent_dim: int = 128, extractor_name: str =
     chosen = {**DEFAULT_SETTINGS.get(extractor_name, {}), **(settings or {})}
     return _core.LatentSpace(extractor_name, {k: float(v) for k, v in chosen.items()}, mean.astype(np.float32),
                              projection.astype(np.float32), projected.mean(0).astype(np.float32),
-                             projected.std(0).astype(np.float32), epsilon)
+                             np.full(d, np.sqrt((projected.var(0)).mean()), np.float32), epsilon)
 
 
 def encode(space: _core.LatentSpace, feats: np.ndarray) -> np.ndarray:
-    """(n, D) features -> (n, d_z) standardized latents."""
+    """(n, D) features -> (n, d_z) latents."""
     z = (np.asarray(feats, dtype=np.float64) - space.feature_mean) @ space.projection.T.astype(np.float64)
     return ((z - space.latent_mean) / (space.latent_std + space.epsilon)).astype(np.float32)

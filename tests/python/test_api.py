@@ -83,6 +83,14 @@ def test_initial_conditions(example):
         d.initial_state(np.zeros(5))
 
 
+def test_a_seeded_start_has_the_latent_banks_spread():
+    d = drape.load(EXAMPLE.with_name("drape-trained.glb")).dynamics
+    spread = np.asarray(d.core.latent_bank).std(axis=0)
+    draws = np.concatenate([d.initial_state(f"seed:{k}") for k in range(400)])
+    np.testing.assert_allclose(draws.std(axis=0) / spread, 1, atol=0.2)  # 400 draws: about ±0.07
+    assert spread[0] > 3 * spread[-1]  # the leading components are the large ones
+
+
 def test_gains_must_be_non_negative(example):
     f = np.zeros((10, 96), np.float32)
     with pytest.raises(drape.DrapeError, match="non-negative"):

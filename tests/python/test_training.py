@@ -40,7 +40,7 @@ def test_the_curriculum_runs_from_4_to_50_steps_and_0_9_to_0_02():
     assert horizons == sorted(horizons)
 
 
-def test_latents_are_standardized_over_the_training_frames(capture):
+def test_latents_are_centred_and_scaled_together_over_the_training_frames(capture):
     c = load_capture(capture)
     f = latents.features(c)
     assert f.shape == (c.frames, 2 * 32 * 32)
@@ -48,7 +48,10 @@ def test_latents_are_standardized_over_the_training_frames(capture):
     z = latents.encode(space, f[:50])
     assert z.shape[1] == min(128, 49)  # 50 frames span at most 49 components
     np.testing.assert_allclose(z.mean(0), 0, atol=1e-3)
-    np.testing.assert_allclose(z.std(0), 1, atol=1e-2)  # epsilon shows in the smallest components
+    np.testing.assert_allclose((z ** 2).mean(), 1, rtol=1e-3)  # one mean square of 1 per dimension
+    spread = z.std(0)  # the components keep their relative spread, in PCA's order
+    assert np.all(np.diff(spread) <= 1e-4) and spread[0] > 3 * spread[-1]
+    np.testing.assert_allclose(np.asarray(space.latent_std), space.latent_std[0])
     with pytest.raises(drape.DrapeError, match="unknown feature extractor"):
         latents.features(c, extractor_name="sapiens")
 
@@ -100,7 +103,8 @@ def test_the_evaluation_reports_every_section(capture, mocap_capture, tmp_path):
     for section in ("## Held-out motion", "## Stability", "## Cross-driving with CMU mocap", "## Gains",
                     "Command: `python3 -m drape evaluate-dynamics", "(c) pose-window regressor",
                     "(f) acceleration, no spring-damper", "(a') full model, the paper's update",
-                    "## Cross-driving with ground truth", "first latent held", "Goals for (a) full model"):
+                    "## Cross-driving with ground truth", "first latent held", "Goals for (a) full model",
+                    "| mean training latent |", "vs mean training latent"):
         assert section in text, section
     import json
     results = json.loads(out.with_suffix(".json").read_text())
@@ -109,8 +113,9 @@ def test_the_evaluation_reports_every_section(capture, mocap_capture, tmp_path):
     # Cross-driving with the truth: the whole mocap capture, every method and both baselines,
     # and the goals judged from those figures.
     (row,), (goal,) = results["mocap"], results["mocap_goals"]
-    assert row["frames"] == 61 and len(row["mse"]) == 8 and row["mse"]["(b) static z_ref"] > 0
+    assert row["frames"] == 61 and len(row["mse"]) == 9 and row["mse"]["(b) static z_ref"] > 0
     assert goal["vs_static"] == pytest.approx(1 - row["mse"]["(a) full model"] / row["mse"]["(b) static z_ref"])
+    assert goal["vs_mean"] == pytest.approx(1 - row["mse"]["(a) full model"] / row["mse"]["mean training latent"])
     assert goal["max_norm_ratio"] == pytest.approx(row["max_norm_z"]["(a) full model"] / results["training_max_norm_z"])
     assert isinstance(goal["met"], bool)
     from PIL import Image

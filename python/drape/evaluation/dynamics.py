@@ -25,6 +25,7 @@ from ..training import dynamics as training
 FULL, PAPER = "(a) full model", "(a') full model, the paper's update"
 STATIC, HELD = "(b) static z_ref", "last training latent held"
 FIRST = "first latent held"
+MEAN = "mean training latent"  # the best constant guess in MSE, where a model that cannot tell ends up
 MOVING = 1.0  # rad/s: a body whose every group turns slower than this (over HOLD_WINDOW) holds its pose
 HOLD_WINDOW = 9  # frames: real capture's noise alone turns a standing body's joints at about 0.5 rad/s
 BAND = 0.1    # settled: within this fraction of the truth's largest excursion after the stop
@@ -156,6 +157,7 @@ def _compare(methods, name, features, truth, z0, v0, history, held_label, held) 
     rolled = {m.label: m.rollout(features, z0, v0, history=history) for m in methods}
     rolled = {k: (np.full(truth.shape, np.inf, np.float32) if r is None else r[0]) for k, r in rolled.items()}
     rolled[STATIC] = np.broadcast_to(z_ref, truth.shape)
+    rolled[MEAN] = np.broadcast_to(np.asarray(methods[0].dynamics.core.latent_bank).mean(axis=0), truth.shape)
     rolled[held_label] = np.broadcast_to(held, truth.shape)
     row = {"capture": name, "frames": len(truth),
            "mse": {k: float(((z - truth) ** 2).mean()) for k, z in rolled.items()},
@@ -204,6 +206,7 @@ def mocap_goals(rows, norm: float) -> list[dict]:
         mse = r["mse"]
         goal = {"capture": r["capture"],
                 "vs_static": 1 - mse[FULL] / mse[STATIC],
+                "vs_mean": 1 - mse[FULL] / mse[MEAN],
                 "vs_window": 1 - mse[FULL] / mse[ablations.LABELS["window"]] if ablations.LABELS["window"] in mse else None,
                 "vs_direct": 1 - mse[FULL] / mse[ablations.LABELS["direct"]] if ablations.LABELS["direct"] in mse else None,
                 "max_norm_ratio": r["max_norm_z"][FULL] / norm}

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from ..gains import HELP as GAIN_HELP
-from .dynamics import FIRST, FULL, HELD, STATIC, _name
+from .dynamics import FIRST, FULL, HELD, MEAN, STATIC, _name
 
 
 def _num(x, digits=4):
@@ -26,19 +26,21 @@ def markdown(results: dict, command: str, strip: str | None = None, mocap_strips
              "update instead of the implicit spring and damper, (c) a latent regressed from the last 10 frames of "
              "pose features with no state, (d) direct prediction of z_t, (e) velocity prediction, (f) acceleration "
              "without the spring and damper (models/ablations.py). (b) is z_ref at every frame; the last training "
-             "latent held is the harder constant baseline on captures that end where training ended.", ""]
+             "latent held is the harder constant baseline on captures that end where training ended. The mean training "
+             "latent (the latent bank's) is the best constant in MSE: a method that cannot tell what the garment does "
+             "scores it.", ""]
     lines += ["## Held-out motion", "",
               "Free rollouts over each capture's held-out part (its last 30 %: a move unlike the training part's, "
               "then a held pose), started from the true state there, against the extracted latents. Part of every "
               "error no method can remove: the frontal view sees which way the character faces, which the pose "
               "features leave out by design (they must not depend on it), so mid-turn frames are a guess for all.", "",
               "Latent MSE (lower is better):", ""]
-    order = methods + [STATIC, HELD]
+    order = methods + [STATIC, HELD, MEAN]
     lines += _table(["method", *captures, "mean"],
                     [[m, *(_num(r["mse"][m]) for r in held),
                       _num(sum(r["mse"][m] for r in held) / len(held))] for m in order])
     lines += ["", "Jitter, the mean norm of the latent's second difference (the extracted latents' own is the "
-              "noise of whitened image features):", ""]
+              "noise of the image features' trailing components):", ""]
     lines += _table(["method", *captures],
                     [[m, *(_num(r["jitter"][m]) for r in held)] for m in methods + ["extracted"]])
     settled = [r for r in held if "settling" in r]
@@ -96,7 +98,7 @@ def _mocap(results: dict, methods: list, strips) -> list:
              "is known there: its extracted latents. None of these captures trained anything. Each method rolls out "
              "freely over the whole capture from its first frame (the cloth at rest after the studio's preroll), "
              "beside z_ref and that first latent held.", "", "Latent MSE (lower is better):", ""]
-    order = methods + [STATIC, FIRST]
+    order = methods + [STATIC, FIRST, MEAN]
     lines += _table(["method", *names, "mean"],
                     [[m, *(_num(r["mse"][m]) for r in rows), _num(sum(r["mse"][m] for r in rows) / len(rows))]
                      for m in order])
@@ -114,14 +116,18 @@ def _mocap(results: dict, methods: list, strips) -> list:
     lines += ["", f"Goals for {FULL}: latent MSE at least 20 % below (b) static z_ref and (c) the pose-window "
               "regressor, no worse than (d) direct z_t, max |z| within 1.25× the training latents' largest, "
               "settling within ±30 % of the garment's own (where the clip ends held).", ""]
-    lines += _table(["capture", "vs (b)", "vs (c)", "vs (d)", "max \\|z\\| / training", "settling / garment", "met"],
+    lines += _table(["capture", "vs (b)", "vs (c)", "vs (d)", "max \\|z\\| / training", "settling / garment", "met",
+                     "vs mean training latent"],
                     [[_name(g["capture"]), pct(g["vs_static"]), pct(g["vs_window"]), pct(g["vs_direct"]),
                       f"{g['max_norm_ratio']:.2f}", "–" if g["settling_ratio"] is None else f"{g['settling_ratio']:.2f}",
-                      "yes" if g["met"] else "**no**"] for g in goals])
+                      "yes" if g["met"] else "**no**", pct(g["vs_mean"])] for g in goals])
     for name, picture in strips:
         lines += ["", f"![nearest training frames, {name}]({picture})", "",
                   f"{name}, the whole capture (top) and, for the latents each method rolled out from its first "
                   "frame, the training frame whose latent is nearest."]
     if strips:
         lines += ["", "The two captures shown are those where the full model gains most and least on z_ref."]
+    lines += ["", "The last column is not one of the goals: it measures what the model knows of the garment beyond "
+              "the latents' average. Near 0 %, its rollouts stay about that average (the strips' nearest frames show "
+              "it), and the gains on z_ref come from z_ref being one particular frame."]
     return lines

@@ -1,11 +1,12 @@
 """Training the latent dynamics model on captures (supplement, "Dynamics training strategy"):
-MSE in the standardized latent space over multi-step rollouts, with a curriculum that lengthens
+MSE in the latent space over multi-step rollouts, with a curriculum that lengthens
 the rollout from 4 to 50 steps while the teacher-forcing probability falls from 0.9 to 0.02;
 Adam. Each capture's first part trains, the rest is held out (Drape's default motions end
 with a move unlike the training part's, then a held pose).
 
-Whitened PCA latents are smooth in their leading dimensions and close to white noise in the
-trailing ones (the per-frame variation whitening amplifies). A free rollout of a batch may
+The latents' leading PCA components are smooth and large; the trailing ones are small and
+close to white noise (latents.py keeps them at their own scale, so they weigh little in the
+loss). A free rollout of a batch may
 still leave float range early in training; such batches are skipped and counted rather than
 learned from. On the default captures (three motions, 780 training frames, 300 iterations) the
 trained model's held-out latent MSE is below the static z_ref's and the pose-window
@@ -98,9 +99,9 @@ def _character_rig(capture):
         return None
 
 
-# The networks see the state clamped to this many standardized units: a little beyond what
-# whitened training latents reach (their trailing dimensions are close to unit white noise).
-STATE_CLIP = 6.0
+# The networks see the state clamped to this many latent units: a little beyond what training
+# latents reach (the first components of Drape's captures to about 11, latents.py).
+STATE_CLIP = 12.0
 
 
 def fit_statistics(model, data: TrainingData):
