@@ -68,13 +68,14 @@ def load_training_data(model_path, captures, train_fraction=0.7):
     return training.load_training_data(captures, train_fraction, space=space)
 
 
-def train_ablations(data, iterations: int, progress=print) -> list[Method]:
-    """(a') and (c)-(f), trained on the same training parts with the same curriculum."""
+def train_ablations(data, iterations: int, state_clip: float = training.STATE_CLIP, progress=print) -> list[Method]:
+    """(a') and (c)-(f), trained on the same training parts with the same curriculum and the
+    evaluated model's state clamp."""
     curriculum = training.Curriculum(iterations=iterations)
     d = data.space.projection.shape[0]
     progress(f"training {PAPER}")
     paper, _ = training.train(data, curriculum, progress=lambda _: None,
-                              model=training.init_model(data, "semi_implicit_euler", curriculum.seed))
+                              model=training.init_model(data, "semi_implicit_euler", curriculum.seed, state_clip))
     methods = [Method(PAPER, for_trained(paper), True)]
     progress(f"training {ablations.LABELS['window']}")
     torch.manual_seed(curriculum.seed)
@@ -83,7 +84,7 @@ def train_ablations(data, iterations: int, progress=print) -> list[Method]:
     for kind in ablations.RECURRENT:
         progress(f"training {ablations.LABELS[kind]}")
         torch.manual_seed(curriculum.seed)
-        model = training.fit_statistics(ablations.Recurrent(kind, d, state_clip=training.STATE_CLIP), data)
+        model = training.fit_statistics(ablations.Recurrent(kind, d, state_clip=state_clip), data)
         model, _ = training.train(data, curriculum, progress=lambda _: None, model=model)
         methods.append(Method(ablations.LABELS[kind], model.eval(), False))
     return methods
@@ -102,7 +103,7 @@ def evaluate(model_path, captures, clips=(), frames: int = 20000, train_fraction
                   if mocap_captures else None)
     methods = [Method(FULL, dyn, True)]
     if ablation_iterations > 0:
-        methods += train_ablations(data, ablation_iterations, progress)
+        methods += train_ablations(data, ablation_iterations, dyn.core.state_clip, progress)
     p = model.provenance
     progress("evaluating")
     return {"model": str(model_path), "provenance": ("trained on " + p.trained_on) if p.trained else "UNTRAINED",
@@ -157,7 +158,9 @@ def _compare(methods, name, features, truth, z0, v0, history, held_label, held) 
     rolled = {m.label: m.rollout(features, z0, v0, history=history) for m in methods}
     rolled = {k: (np.full(truth.shape, np.inf, np.float32) if r is None else r[0]) for k, r in rolled.items()}
     rolled[STATIC] = np.broadcast_to(z_ref, truth.shape)
-    rolled[MEAN] = np.broadcast_to(np.asarray(methods[0].dynamics.core.latent_bank).mean(axis=0), truth.shape)
+    bank = np.asarray(methods[0].dynamics.core.latent_bank)
+    if len(bank):  # a file may hold no bank (the format allows it): then no such baseline
+        rolled[MEAN] = np.broadcast_to(bank.mean(axis=0), truth.shape)
     rolled[held_label] = np.broadcast_to(held, truth.shape)
     row = {"capture": name, "frames": len(truth),
            "mse": {k: float(((z - truth) ** 2).mean()) for k, z in rolled.items()},
@@ -206,7 +209,7 @@ def mocap_goals(rows, norm: float) -> list[dict]:
         mse = r["mse"]
         goal = {"capture": r["capture"],
                 "vs_static": 1 - mse[FULL] / mse[STATIC],
-                "vs_mean": 1 - mse[FULL] / mse[MEAN],
+                "vs_mean": 1 - mse[FULL] / mse[MEAN] if MEAN in mse else None,
                 "vs_window": 1 - mse[FULL] / mse[ablations.LABELS["window"]] if ablations.LABELS["window"] in mse else None,
                 "vs_direct": 1 - mse[FULL] / mse[ablations.LABELS["direct"]] if ablations.LABELS["direct"] in mse else None,
                 "max_norm_ratio": r["max_norm_z"][FULL] / norm}

@@ -27,15 +27,15 @@ def markdown(results: dict, command: str, strip: str | None = None, mocap_strips
              "pose features with no state, (d) direct prediction of z_t, (e) velocity prediction, (f) acceleration "
              "without the spring and damper (models/ablations.py). (b) is z_ref at every frame; the last training "
              "latent held is the harder constant baseline on captures that end where training ended. The mean training "
-             "latent (the latent bank's) is the best constant in MSE: a method that cannot tell what the garment does "
-             "scores it.", ""]
+             "latent (the latent bank's) is the constant with the least MSE over the training frames: where a method "
+             "that cannot tell what the garment does ends up.", ""]
     lines += ["## Held-out motion", "",
               "Free rollouts over each capture's held-out part (its last 30 %: a move unlike the training part's, "
               "then a held pose), started from the true state there, against the extracted latents. Part of every "
               "error no method can remove: the frontal view sees which way the character faces, which the pose "
               "features leave out by design (they must not depend on it), so mid-turn frames are a guess for all.", "",
               "Latent MSE (lower is better):", ""]
-    order = methods + [STATIC, HELD, MEAN]
+    order = methods + [STATIC, HELD] + ([MEAN] if MEAN in held[0]["mse"] else [])
     lines += _table(["method", *captures, "mean"],
                     [[m, *(_num(r["mse"][m]) for r in held),
                       _num(sum(r["mse"][m] for r in held) / len(held))] for m in order])
@@ -98,7 +98,7 @@ def _mocap(results: dict, methods: list, strips) -> list:
              "is known there: its extracted latents. None of these captures trained anything. Each method rolls out "
              "freely over the whole capture from its first frame (the cloth at rest after the studio's preroll), "
              "beside z_ref and that first latent held.", "", "Latent MSE (lower is better):", ""]
-    order = methods + [STATIC, FIRST, MEAN]
+    order = methods + [STATIC, FIRST] + ([MEAN] if MEAN in rows[0]["mse"] else [])
     lines += _table(["method", *names, "mean"],
                     [[m, *(_num(r["mse"][m]) for r in rows), _num(sum(r["mse"][m] for r in rows) / len(rows))]
                      for m in order])

@@ -60,7 +60,7 @@ class Schedule:
 class AvatarData:
     """What training reads per capture: frames, training cameras, latents, pose input, joint poses."""
     captures: list
-    latents: list          # per capture (T, d_z) standardized z*
+    latents: list          # per capture (T, d_z) extracted z* (latents.py)
     pose_inputs: list      # per capture (T, 6J)
     joint_rotations: list  # per capture (T, J, 4)
     joint_positions: list  # per capture (T, J, 3)

@@ -8,9 +8,8 @@ The latents' leading PCA components are smooth and large; the trailing ones are 
 close to white noise (latents.py keeps them at their own scale, so they weigh little in the
 loss). A free rollout of a batch may
 still leave float range early in training; such batches are skipped and counted rather than
-learned from. On the default captures (three motions, 780 training frames, 300 iterations) the
-trained model's held-out latent MSE is below the static z_ref's and the pose-window
-regressor's on every capture (docs/dynamics-evaluation.md).
+learned from. docs/dynamics-evaluation.md measures the trained example against the ablations and
+constant baselines.
 """
 from __future__ import annotations
 
@@ -31,7 +30,7 @@ from ..motion import joint_groups, pose_features
 class Sequence:
     name: str
     features: np.ndarray  # (T, 96) raw pose features
-    latents: np.ndarray   # (T, d_z) standardized extracted latents z*
+    latents: np.ndarray   # (T, d_z) extracted latents z* (latents.py)
     split: int            # frames [0, split) train, [split, T) are held out
 
 
@@ -116,13 +115,14 @@ def fit_statistics(model, data: TrainingData):
     return model
 
 
-def init_model(data: TrainingData, integrator: str = "implicit_spring_damper", seed: int = 0) -> LatentDynamics:
+def init_model(data: TrainingData, integrator: str = "implicit_spring_damper", seed: int = 0,
+               state_clip: float = STATE_CLIP) -> LatentDynamics:
     """The spring-damper model to train. By default with the implicit spring and damper and the
     clamped state (models/dynamics.py): with the paper's update some gains in [0, 4], and real
     mocap, drive trained models past float range (docs/dynamics-evaluation.md)."""
     torch.manual_seed(seed)  # the initial weights: the same for either update
     model = LatentDynamics(latent_dim=data.space.projection.shape[0], frame_rate=30.0, integrator=integrator,
-                           state_clip=STATE_CLIP).init_at_rest()
+                           state_clip=state_clip).init_at_rest()
     with torch.no_grad():  # a gentle pose force to start with, so early long rollouts stay bounded
         model.nets["pose_force"].out.weight.mul_(0.1)
         model.nets["pose_force"].out.bias.zero_()

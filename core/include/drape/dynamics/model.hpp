@@ -59,8 +59,8 @@ struct DynamicsModel {
   // Standardized features are clamped to [-clip, clip]: motion far outside what the model saw
   // (mocap noise, other skeletons) then cannot drive the networks to absurd forces.
   float feature_clip = 5.0f;
-  // The state (z, v) enters the networks clamped per dimension to [-clip, clip] (standardized
-  // latent units; infinity: unclamped), so a state far outside training cannot make them
+  // The state (z, v) enters the networks clamped per dimension to [-clip, clip] (latent
+  // units; infinity: unclamped), so a state far outside training cannot make them
   // extrapolate to absurd forces. The integration itself always uses the true state.
   float state_clip = std::numeric_limits<float>::infinity();
   Integrator integrator = Integrator::kSemiImplicitEuler;
