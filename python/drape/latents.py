@@ -5,9 +5,10 @@ bank.
 
 The components keep their relative spread (the first few, the skirt's swing, several units; the
 last, mostly the checker's aliasing, a fraction of one) so that a latent error weighs what it
-changes in the features. Whitened latents, each component scaled to unit spread, gave the last
-hundred components, which hold a tenth of the features' variance, most of the weight in every
-latent MSE (training loss and evaluation alike); docs/dynamics-evaluation.md has the figures.
+changes in the features. Whitened latents, each component scaled to unit spread, gave every
+component the same weight in a latent MSE (training loss and evaluation alike): in the trained
+example's space before this change, the last 64 components held 9 % of the features' variance
+and half of that weight.
 
 SAPIENS is not available here. Feature extractors are pluggable (`EXTRACTORS`); the default,
 `masked_crop`, takes a window around the pelvis in the frontal view, sized in metres so it does
@@ -109,7 +110,7 @@ def fit(train_features: np.ndarray, latent_dim: int = 128, extractor_name: str =
     chosen = {**DEFAULT_SETTINGS.get(extractor_name, {}), **(settings or {})}
     return _core.LatentSpace(extractor_name, {k: float(v) for k, v in chosen.items()}, mean.astype(np.float32),
                              projection.astype(np.float32), projected.mean(0).astype(np.float32),
-                             np.full(d, np.sqrt((projected.var(0)).mean()), np.float32), epsilon)
+                             np.full(d, np.sqrt(projected.var(0).mean()), np.float32), epsilon)
 
 
 def encode(space: _core.LatentSpace, feats: np.ndarray) -> np.ndarray:

@@ -25,7 +25,7 @@ from ..training import dynamics as training
 FULL, PAPER = "(a) full model", "(a') full model, the paper's update"
 STATIC, HELD = "(b) static z_ref", "last training latent held"
 FIRST = "first latent held"
-MEAN = "mean training latent"  # the best constant guess in MSE, where a model that cannot tell ends up
+MEAN = "mean training latent"  # the least-MSE constant over the training frames: where a model that cannot tell ends up
 MOVING = 1.0  # rad/s: a body whose every group turns slower than this (over HOLD_WINDOW) holds its pose
 HOLD_WINDOW = 9  # frames: real capture's noise alone turns a standing body's joints at about 0.5 rad/s
 BAND = 0.1    # settled: within this fraction of the truth's largest excursion after the stop
