@@ -109,6 +109,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, default=5e-5, help="Adam's learning rate (default: the paper's 5e-5)")
     p.add_argument("--latent-dim", type=int, default=128)
     p.add_argument("--train-fraction", type=float, default=0.7, help="each capture's first part that trains")
+    p.add_argument("--latent-features", default="masked_crop", choices=["masked_crop", "garment_shape"],
+                   help="what the latent is fitted to (python/drape/latents.py): masked_crop, the frontal "
+                        "view's crop (default; the paper's frontal image); garment_shape, the simulated garment "
+                        "in the character's heading frame")
     p.add_argument("--integrator", default="implicit_spring_damper",
                    choices=["implicit_spring_damper", "semi_implicit_euler"],
                    help="the update (default: stable at any gains; semi_implicit_euler: the paper's)")
@@ -125,6 +129,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="a trained avatar file whose dynamics and latent space to keep (default: train them here)")
     p.add_argument("--dynamics-iterations", type=int, default=300)
     p.add_argument("--train-fraction", type=float, default=0.7, help="each capture's first part that trains")
+    p.add_argument("--latent-features", default="masked_crop", choices=["masked_crop", "garment_shape"],
+                   help="what the latent is fitted to (python/drape/latents.py): masked_crop, the frontal "
+                        "view's crop (default; the paper's frontal image); garment_shape, the simulated garment "
+                        "in the character's heading frame")
     p.add_argument("--checkpoint", default=None, help="where to keep the training state (default OUT.ckpt)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     p.add_argument("--pose-only", action="store_true", help="the paper's baseline: the decoder without the latent")
@@ -223,7 +231,7 @@ def _train_dynamics(args) -> int:
 
     if args.iterations < 1 or args.batch < 1 or not args.lr > 0 or args.latent_dim < 1:
         raise _core.DrapeError("--iterations, --batch, --latent-dim must be positive, and so must --lr")
-    data = training.load_training_data(args.captures, args.train_fraction, args.latent_dim)
+    data = training.load_training_data(args.captures, args.train_fraction, args.latent_dim, args.latent_features)
     print(f"{len(data.sequences)} captures, latent space of {data.space.projection.shape[0]} dimensions from "
           f"{sum(s.split for s in data.sequences)} training frames")
     curriculum = training.Curriculum(iterations=args.iterations, batch=args.batch, lr=args.lr, seed=args.seed)
@@ -254,7 +262,7 @@ def _train_avatar(args) -> int:
     result = training.train_avatar_file(args.captures, args.out, config=args.config, schedule=schedule,
                                         dynamics=args.dynamics, dynamics_iterations=args.dynamics_iterations,
                                         train_fraction=args.train_fraction, checkpoint=args.checkpoint,
-                                        resume=args.resume,
+                                        resume=args.resume, extractor=args.latent_features,
                                         command="python3 -m drape " + " ".join(map(shlex.quote, typed)) if typed else "")
     print(f"wrote {args.out} (trained: {result['gaussians']} Gaussians, final loss {result['final_loss']:.4f})")
     return 0

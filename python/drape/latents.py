@@ -13,7 +13,11 @@ and half of that weight.
 SAPIENS is not available here. Feature extractors are pluggable (`EXTRACTORS`); the default,
 `masked_crop`, takes a window around the pelvis in the frontal view, sized in metres so it does
 not change with distance, and samples the masked grey image and the mask on a small grid. The
-garment's silhouette and shading dominate it, which is what the latent must capture.
+garment's silhouette and shading dominate it, which is what the latent must capture; but the
+fixed camera also sees where the character faces, which the pose features leave out, so a
+turning character's latents change with its heading as much as with its garment.
+`garment_shape` reads what Drape's studio knows and a real capture would not: the simulated
+garment, in the frame of the character's root heading.
 """
 from __future__ import annotations
 
@@ -70,6 +74,22 @@ def masked_crop(capture, frames, crop: float = 32.0, window_m: float = 1.4, cent
         out[k, : n * n] = _bilinear(grey, xs, ys).ravel()
         out[k, n * n:] = _bilinear(mask, xs, ys).ravel()
     return out
+
+
+@extractor("garment_shape")
+def garment_shape(capture, frames) -> np.ndarray:
+    """(len(frames), 3 V) features: the simulated garment's V vertices in the root's heading
+    frame (the root joint at the origin, its twist about +Y undone). Only a capture from Drape's
+    studio has them; the frame takes out where the character stands and faces, which the pose
+    features leave out too, so what remains is the garment's own state."""
+    motion = capture.motion
+    root = int(np.flatnonzero(np.asarray(motion.parents) < 0)[0])
+    q = np.asarray(motion.rotations)[frames, root].astype(np.float64)
+    yaw = 2.0 * np.arctan2(q[:, 2], q[:, 0])  # the twist about +Y of a w, x, y, z quaternion
+    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    v = capture.garment_vertices[frames].astype(np.float64) - capture.joint_positions[frames, root][:, None, :]
+    x, z = c * v[..., 0] - s * v[..., 2], s * v[..., 0] + c * v[..., 2]
+    return np.stack([x, v[..., 1], z], axis=-1).reshape(len(frames), -1).astype(np.float32)
 
 
 def _pelvis_index(capture) -> int:

@@ -56,6 +56,28 @@ def test_latents_are_centred_and_scaled_together_over_the_training_frames(captur
         latents.features(c, extractor_name="sapiens")
 
 
+def test_garment_shape_features_do_not_change_where_the_character_stands_or_faces(capture):
+    c = load_capture(capture)
+    f = latents.features(c, extractor_name="garment_shape")
+    assert f.shape == (c.frames, c.garment_vertices.shape[1] * 3) and np.isfinite(f).all()
+    # The whole performance turned 70 degrees about +Y and moved: the root's rotation, the
+    # joints and the garment alike.
+    a = np.radians(70.0)
+    turn = np.array([np.cos(a / 2), 0.0, np.sin(a / 2), 0.0])
+    rot = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    shift = np.array([2.0, 0.3, -1.0])
+    moved = load_capture(capture)
+    poses = moved._poses
+    root = int(np.flatnonzero(poses["parents"] < 0)[0])
+    poses["rotations"] = poses["rotations"].copy()
+    poses["rotations"][:, root] = drape._core.quat_multiply(np.broadcast_to(turn, (c.frames, 4)).copy(),
+                                                            poses["rotations"][:, root])
+    poses["joint_positions"] = poses["joint_positions"] @ rot.T + shift
+    moved.garment_vertices = c.garment_vertices @ rot.T + shift
+    np.testing.assert_allclose(latents.features(moved, extractor_name="garment_shape"), f, atol=1e-4)
+    assert not np.allclose(f[0], f[-1], atol=1e-3)  # and it follows the garment's own motion
+
+
 def test_training_exports_a_trained_model_with_its_latent_space(capture, tmp_path):
     out = tmp_path / "trained.glb"
     r = subprocess.run([sys.executable, "-m", "drape", "train-dynamics", str(capture), "--out", str(out),

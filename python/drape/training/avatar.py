@@ -283,10 +283,12 @@ def decoder_config(spec: str, joints: int, latent_dim: int) -> DecoderConfig:
 
 def train_avatar_file(captures, out: str, *, config: str = "small", schedule: Schedule = Schedule(),
                       dynamics: str | None = None, dynamics_iterations: int = 300, train_fraction: float = 0.7,
-                      checkpoint: str | None = None, resume: bool = False, command: str = "", progress=print) -> dict:
+                      checkpoint: str | None = None, resume: bool = False, extractor: str = "masked_crop",
+                      command: str = "", progress=print) -> dict:
     """`drape train-avatar`: latents of the captures (in the latent space of `dynamics`, a trained
-    avatar file, when given; else fitted here and the dynamics trained too), the avatar trained,
-    all written to one avatar file. Returns figures for the report."""
+    avatar file, when given; else fitted here to the `extractor`'s features and the dynamics
+    trained too), the avatar trained, all written to one avatar file. Returns figures for the
+    report."""
     from ..avatar import load as load_avatar
     from ..models import dynamics as dynamics_model
     from ..models.gaussian_avatar import core_model
@@ -298,7 +300,7 @@ def train_avatar_file(captures, out: str, *, config: str = "small", schedule: Sc
         if source.latents is None or not source.trained:
             raise _core.DrapeError(f"{dynamics}: not a trained avatar file with a latent space (train-dynamics makes one)")
         space = source.latents
-    data = training.load_training_data(captures, train_fraction, space=space)
+    data = training.load_training_data(captures, train_fraction, extractor=extractor, space=space)
     if dynamics is not None:
         dyn = dynamics_model.load(dynamics)
     else:
