@@ -114,8 +114,9 @@ screenshots: build
 	  --python tests/blender/check_viewport.py -- \
 	  '{"zip": "$(CURDIR)/$(ADDON_ZIP)", "avatar": "$(CURDIR)/$(AVATAR)", "motion": "$(CURDIR)/$(BUILD)/walk.bvh", "out": "$(CURDIR)/docs/images"}'
 
-# The committed Gaussian avatar, remade from scratch (about an hour on 2 cores: three captures for
-# appearance, then the dynamics and the avatar trained on two of them).
+# The committed Gaussian avatar, remade from scratch (about an hour on 2 cores: two captures for
+# appearance and the trained example's captures of the motion library, then the dynamics on
+# both and the avatar on the two).
 AVATAR_WORK := $(BUILD)/avatar-captures
 example-avatar: build
 	$(VPY) -m drape example-model --avatar --out $(AVATAR) --work $(AVATAR_WORK)

@@ -186,6 +186,10 @@ class AvatarModel:
             meshes = ", ".join(f"{m.name} ({len(m.positions)} vertices)" for m in self.rig.meshes) or "no mesh"
             lines.append(f"rig              {len(self.rig.joint_names)} joints; {meshes}")
         lines += self._describe_gaussians()
+        if self.latents is not None:
+            projection = self.latents.projection
+            lines.append(f"latents          {self.latents.extractor}: {projection.shape[0]} PCA components of "
+                         f"{projection.shape[1]} features")
         d = self.dynamics
         if d is None:
             lines.append("dynamics         none")

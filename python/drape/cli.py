@@ -168,13 +168,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--avatar", action="store_true",
                    help="capture the default character for appearance and train the Gaussian avatar on it (an hour "
                         "or more; examples/drape-avatar.glb is made this way)")
-    p.add_argument("--iterations", type=int, default=None, help="--avatar: training iterations (default 2000)")
+    p.add_argument("--iterations", type=int, default=None, help="--avatar: training iterations (default 4000)")
     p.add_argument("--avatar-evaluation", action="store_true",
                    help="train the pose-only baseline on the shipped avatar's captures and write the evaluation "
                         "report to --out (docs/avatar-evaluation.md is made this way)")
     p.add_argument("--work", default=None,
                    help="where --trained and --avatar keep their captures (default build/example-captures, "
-                        "build/avatar-captures)")
+                        "build/avatar-captures; --avatar trains its dynamics on build/example-captures' motion "
+                        "library too)")
     return parser
 
 
@@ -409,7 +410,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "train-avatar":
             return _train_avatar(args)
         if args.command == "example-model":
-            from .example_model import make_example_model, make_trained_example
+            from .example_model import EXAMPLE_WORK, make_example_model, make_trained_example
             if not (args.trained or args.avatar or args.avatar_evaluation):
                 make_example_model(args.out)
                 print(f"wrote {args.out} (untrained example model)")
@@ -429,7 +430,7 @@ def main(argv: list[str] | None = None) -> int:
                                     iterations=args.iterations or AVATAR_ITERATIONS)
                 print(f"wrote {args.out} (trained Gaussian avatar)")
                 return 0
-            make_trained_example(args.out, args.work or "build/example-captures", DEFAULT_CHARACTER)
+            make_trained_example(args.out, args.work or EXAMPLE_WORK, DEFAULT_CHARACTER)
             print(f"wrote {args.out} (trained example model)")
             return 0
     except (_core.DrapeError, OSError) as e:

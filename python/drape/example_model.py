@@ -45,6 +45,7 @@ def make_example_model(path: os.PathLike | str, seed: int = 0, command: str = ""
 
 # Drape's three default motions, then the motion library's medleys (motion_library.py).
 TRAINING_MOTIONS = ("spin_stop", "circle_walk", "walk_turn_stop", *motion_library.LIBRARY)
+EXAMPLE_WORK = "build/example-captures"  # where the trained example's captures are kept
 # How the trained example's captures are made, and the CMU clips' for cross-driving (Makefile).
 CAPTURE_SETTINGS = dict(cameras=1, resolution=128, samples=16)
 # Mannequiny's dash goes 4 m out and back: its cameras stand farther away than 3.5 m, so that
@@ -103,6 +104,10 @@ AVATAR_MOTIONS = ("spin_stop", "circle_walk")   # the shipped avatar trains on t
 HELD_OUT_MOTIONS = ("walk_turn_stop",)          # and is evaluated on this one as well
 AVATAR_ITERATIONS = 4000
 AVATAR_GARMENT_WEIGHT = 1.0   # the skirt's simulated shape as a term (docs/avatar-evaluation.md)
+# The studio knows its garment: the shipped avatar's latent is the simulated skirt's shape in the
+# heading frame, not the frontal view's crop, which changes with where the character faces.
+AVATAR_LATENT_FEATURES = "garment_shape"
+AVATAR_BANK_ROWS = 1024  # at most this many training latents in the shipped avatar's bank
 # walk_turn_stop walks 4 m: its ring stands wider so that no camera is inside the performance.
 RING_RADIUS = {"walk_turn_stop": 6.5}
 
@@ -128,17 +133,42 @@ def avatar_captures(workdir: os.PathLike | str, character: os.PathLike | str, mo
     return folders
 
 
+def avatar_dynamics(path: os.PathLike | str, avatar_folders, library_workdir: os.PathLike | str,
+                    character: os.PathLike | str, progress=print) -> None:
+    """The shipped avatar's latent space and dynamics, written to `path`: garment_shape latents,
+    which no camera setup changes, so the motion library's captures (example_captures) train
+    the dynamics beside the avatar's own; its held-out motions are left out."""
+    from .training import dynamics as training
+
+    library = [f for f in example_captures(library_workdir, character, progress)
+               if f.name not in AVATAR_MOTIONS + HELD_OUT_MOTIONS]
+    data = training.load_training_data([*map(str, avatar_folders), *map(str, library)],
+                                       extractor=AVATAR_LATENT_FEATURES)
+    progress("training the avatar's latent dynamics")
+    model, _ = training.train(data, training.Curriculum(iterations=300, batch=32), progress=progress)
+    # Every training latent would be 2.8 MB of the file's 8; an even sample keeps the bank's spread.
+    stride = -(-len(model.latent_bank) // AVATAR_BANK_ROWS)
+    model.latent_bank = model.latent_bank[::stride].clone()
+    export(model, path, trained=True, trained_on=", ".join(data.sources), rig=data.rig, latents=data.space,
+           note="the shipped avatar's latent space and dynamics (example_model.avatar_dynamics)")
+
+
 def make_avatar_example(path: os.PathLike | str, workdir: os.PathLike | str, character: os.PathLike | str,
-                        iterations: int = AVATAR_ITERATIONS, progress=print) -> dict:
+                        library_workdir: os.PathLike | str = EXAMPLE_WORK, iterations: int = AVATAR_ITERATIONS,
+                        progress=print) -> dict:
     """The shipped Gaussian avatar: Drape's character captured in its skirt (avatar preset), the
-    latent dynamics and then the avatar (small decoder config) trained on those captures."""
+    latent dynamics (avatar_dynamics), then the avatar (small decoder config) trained on the
+    avatar's captures in that latent space."""
     from .training import avatar as training
 
     folders = avatar_captures(workdir, character, AVATAR_MOTIONS, progress)
+    dynamics = os.path.join(os.fspath(workdir), "avatar-dynamics.glb")
+    avatar_dynamics(dynamics, folders, library_workdir, character, progress)
     return training.train_avatar_file(
-        [str(f) for f in folders], os.fspath(path), config="small",
+        [str(f) for f in folders], os.fspath(path), config="small", dynamics=dynamics,
         schedule=training.Schedule(iterations=iterations, garment=AVATAR_GARMENT_WEIGHT),
-        checkpoint=os.path.join(os.fspath(workdir), "avatar.ckpt"), command=f"python3 -m drape example-model --avatar --out {os.fspath(path)}", progress=progress)
+        checkpoint=os.path.join(os.fspath(workdir), "avatar.ckpt"),
+        command=f"python3 -m drape example-model --avatar --out {os.fspath(path)}", progress=progress)
 
 
 def evaluate_avatar_example(report: os.PathLike | str, avatar: os.PathLike | str, workdir: os.PathLike | str,

@@ -293,6 +293,10 @@ TEST(AvatarFile, KeepsTheLatentSpaceAndChecksItAgainstTheDynamics) {
   EXPECT_EQ(back.latents->settings, s.settings);
   EXPECT_EQ(back.latents->projection, s.projection);
   EXPECT_EQ(back.latents->latent_std, s.latent_std);
+  Avatar unset = a;  // an extractor without settings (garment_shape has none)
+  unset.latents->extractor = "garment_shape";
+  unset.latents->settings.clear();
+  EXPECT_TRUE(parse_avatar(serialize_avatar(unset)).latents->settings.empty());
   Avatar wrong = a;
   wrong.latents->projection = MatrixRM::Random(7, 20);
   wrong.latents->latent_mean = Eigen::VectorXf::Zero(7);

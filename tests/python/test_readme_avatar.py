@@ -30,6 +30,7 @@ def test_the_quick_commands_run_as_written(which, tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     if which == "info":
         assert "gaussians        11434" in r.stdout and "trained" in r.stdout
+        assert "latents          garment_shape: 128 PCA components" in r.stdout
     else:
         assert (tmp_path / "render" / "walk.gif").stat().st_size > 10000
         assert len(list((tmp_path / "render").glob("frame_*.png"))) > 30

@@ -292,7 +292,9 @@ std::vector<unsigned char> serialize_avatar(const Avatar& a) {
     l.validate();
     if (a.dynamics && l.latent_dim() != a.dynamics->latent_dim)
       throw Error("the latent space and the dynamics model disagree on the latent dimension");
-    ext["latents"] = {{"extractor", l.extractor}, {"settings", l.settings}, {"epsilon", l.epsilon}};
+    ext["latents"] = {{"extractor", l.extractor}, {"epsilon", l.epsilon}};
+    // tinygltf writes an empty object as null, which the reader refuses: no settings, no key.
+    if (!l.settings.empty()) ext["latents"]["settings"] = l.settings;
     w.add_tensor("latents.projection", {long(l.projection.rows()), long(l.projection.cols())}, l.projection.data());
     w.add_tensor("latents.feature_mean", {long(l.feature_mean.size())}, l.feature_mean.data());
     w.add_tensor("latents.mean", {long(l.latent_mean.size())}, l.latent_mean.data());

@@ -294,12 +294,13 @@ def train_avatar_file(captures, out: str, *, config: str = "small", schedule: Sc
     from ..models.gaussian_avatar import core_model
     from . import dynamics as training
 
-    space = None
+    space, dynamics_note = None, ""
     if dynamics is not None:
         source = load_avatar(dynamics)
         if source.latents is None or not source.trained:
             raise _core.DrapeError(f"{dynamics}: not a trained avatar file with a latent space (train-dynamics makes one)")
         space = source.latents
+        dynamics_note = f"; its latent space and dynamics from {dynamics}, trained on {source.provenance.trained_on}"
     data = training.load_training_data(captures, train_fraction, extractor=extractor, space=space)
     if dynamics is not None:
         dyn = dynamics_model.load(dynamics)
@@ -317,6 +318,7 @@ def train_avatar_file(captures, out: str, *, config: str = "small", schedule: Sc
     final = float(np.mean(history[-50:])) if history else float("nan")
     dynamics_model.export(
         dyn, out, trained=True, trained_on=", ".join(data.sources), command=command,
-        note=f"Gaussian avatar ({what}) trained {schedule.iterations} iterations, final loss {final:.4f}",
+        note=f"Gaussian avatar ({what}) trained {schedule.iterations} iterations, final loss {final:.4f}"
+             f"{dynamics_note}",
         rig=avatar_data.rig, latents=data.space, gaussian_avatar=core_model(model, trained=True))
     return {"final_loss": final, "gaussians": len(model.texels)}
