@@ -129,16 +129,18 @@ def _parser() -> argparse.ArgumentParser:
                    help="a trained avatar file whose dynamics and latent space to keep (default: train them here)")
     p.add_argument("--dynamics-iterations", type=int, default=300)
     p.add_argument("--train-fraction", type=float, default=0.7, help="each capture's first part that trains")
-    p.add_argument("--latent-features", default="masked_crop", choices=["masked_crop", "garment_shape"],
-                   help="what the latent is fitted to (python/drape/latents.py): masked_crop, the frontal "
-                        "view's crop (default; the paper's frontal image); garment_shape, the simulated garment "
-                        "in the character's heading frame")
+    p.add_argument("--latent-features", default=None, choices=["masked_crop", "garment_shape"],
+                   help="what the latent is fitted to, as for train-dynamics (default masked_crop; with "
+                        "--dynamics, that file's latent space)")
     p.add_argument("--checkpoint", default=None, help="where to keep the training state (default OUT.ckpt)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     p.add_argument("--pose-only", action="store_true", help="the paper's baseline: the decoder without the latent")
     p.add_argument("--garment-weight", type=float, default=0.0,
                    help="weight of the term that holds the skirt's Gaussians to the captures' simulated skirt "
                         "(metres; default 0, off)")
+    p.add_argument("--rollout-share", type=float, default=0.0,
+                   help="share of training views whose latent is the dynamics' rollout over the capture's motion "
+                        "instead of the extracted one, so the decoder learns what rollouts give it (0-1; default 0)")
     p.add_argument("--seed", type=int, default=0)
 
     p = sub.add_parser("evaluate-dynamics", help="evaluate a trained model on captures (markdown report)")
@@ -256,9 +258,14 @@ def _train_avatar(args) -> int:
         raise _core.DrapeError("--iterations, --views and --dynamics-iterations must be positive, and so must --lr")
     if not args.garment_weight >= 0:
         raise _core.DrapeError("--garment-weight must be 0 or more")
+    if not 0 <= args.rollout_share <= 1:
+        raise _core.DrapeError("--rollout-share must lie in 0-1")
+    if args.rollout_share > 0 and args.pose_only:
+        raise _core.DrapeError("a pose-only decoder reads no latent: --rollout-share needs one")
     rates = {k: v * args.lr for k, v in training.DEFAULT_RATES.items()}
     schedule = training.Schedule(iterations=args.iterations, views_per_step=args.views, rates=rates, seed=args.seed,
-                                 pose_only=args.pose_only, garment=args.garment_weight)
+                                 pose_only=args.pose_only, garment=args.garment_weight,
+                                 rollout_share=args.rollout_share)
     typed = argv_for_provenance()
     result = training.train_avatar_file(args.captures, args.out, config=args.config, schedule=schedule,
                                         dynamics=args.dynamics, dynamics_iterations=args.dynamics_iterations,

@@ -56,7 +56,7 @@ class Capture:
         self.frontal = frontal[0]
         if self.frontal.held_out:
             raise _core.DrapeError(f"{self.path / 'cameras.json'}: the frontal camera cannot be held out "
-                                   "(the latents come from it)")
+                                   "(the default latents come from it)")
         self.training_cameras = [c for c in self.cameras if not c.held_out]
         self.held_out_cameras = [c for c in self.cameras if c.held_out]
         poses = self._npz("poses.npz")

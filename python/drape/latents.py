@@ -1,4 +1,5 @@
-"""The residual latent (paper §3.2): image features of the frontal view, then PCA over the
+"""The residual latent (paper §3.2): an extractor's features of each capture frame (the frontal
+view's by default), then PCA over the
 training frames, the components scaled by one common factor so that a latent's mean square is 1
 per dimension. z_ref is the first training frame's latent; the training latents form the latent
 bank.

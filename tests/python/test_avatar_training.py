@@ -103,6 +103,36 @@ def test_train_avatar_writes_a_trained_file_that_renders(trained, tmp_path):
         assert im.size == (48, 40) and np.asarray(im)[..., 3].max() > 0  # the avatar is in view
 
 
+def test_the_rollouts_trained_on_are_those_the_core_gives_an_artist(trained, capture, tmp_path):
+    """--rollout-share conditions views on the dynamics' rollout: it must be the core's, from rest."""
+    from drape.dataset import load_capture
+    from drape.models import dynamics as dynamics_model
+    avatar = load(trained)
+    data = dynamics_training.load_training_data([capture], space=avatar.latents)
+    prepared = training.prepare(data, dynamics_model.load(trained))
+    rolled = prepared.rolled[0]
+    core = avatar.dynamics.rollout(load_capture(capture).motion).z[: len(rolled)]
+    assert rolled.shape == data.sequences[0].latents.shape
+    np.testing.assert_allclose(rolled, core, rtol=1e-4, atol=1e-4 * np.abs(core).max())
+    assert not np.allclose(rolled, data.sequences[0].latents, atol=1e-3)  # not the extracted z*
+    config = training.decoder_config("tiny", len(prepared.rig.joint_names), rolled.shape[1])
+    schedule = training.Schedule(iterations=2, rollout_share=1.0)
+    _, history = training.train(prepared, config, schedule, progress=lambda _: None)
+    assert len(history) == 2 and np.isfinite(history).all()
+    with pytest.raises(_core.DrapeError, match="needs the dynamics' rollouts"):
+        training.train(training.prepare(data), config, schedule, progress=lambda _: None)
+    never = tmp_path / "never.glb"
+    with pytest.raises(_core.DrapeError, match="pose-only"):
+        training.train_avatar_file([str(capture)], str(never), config="tiny", dynamics=str(trained),
+                                   schedule=training.Schedule(iterations=1, pose_only=True, rollout_share=0.5))
+    with pytest.raises(_core.DrapeError, match="holds masked_crop latents, not garment_shape"):
+        training.train_avatar_file([str(capture)], str(never), config="tiny", dynamics=str(trained),
+                                   extractor="garment_shape")
+    r = drape("train-avatar", capture, "--out", never, "--rollout-share", "2")
+    assert r.returncode == 1 and "--rollout-share must lie in 0-1" in r.stderr
+    assert not never.exists()
+
+
 def test_render_takes_baked_latents_and_a_camera_file(trained, capture, tmp_path):
     motion = tmp_path / "spin.bvh"
     write_bvh(motion, procedural.spin_stop())

@@ -72,9 +72,15 @@ def unpacked(tmp_path_factory):
 
 
 def emulate(unpacked, cpu: str, *args: str) -> subprocess.CompletedProcess:
-    env = {"PATH": "/usr/bin:/bin", "PYTHONPATH": str(unpacked / "drape_blender")}
+    env = {"PATH": "/usr/bin:/bin", "PYTHONPATH": str(unpacked / "drape_blender"), **openblas_as(cpu)}
     return subprocess.run([QEMU, "-cpu", cpu, sys.executable, *args], capture_output=True, text=True, env=env,
                           timeout=600)
+
+
+def openblas_as(cpu: str) -> dict:
+    """OpenBLAS picks its kernels and blocking from the CPU it finds: a comparison of Drape's
+    paths must not also compare OpenBLAS's Haswell kernels with, say, its Zen ones."""
+    return {"OPENBLAS_CORETYPE": cpu}
 
 
 # Machine code that runs one instruction and returns.
@@ -114,7 +120,8 @@ def test_the_zip_runs_on_an_older_cpu_with_its_best_path(unpacked, example_path,
     # The same module on this CPU, forced to the same path.
     native_out = tmp_path / "native"
     subprocess.run([sys.executable, str(unpacked / "emulated.py"), str(native_out), str(example_path), avatar], check=True,
-                   env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(unpacked / "drape_blender"), "DRAPE_ISA": path})
+                   env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(unpacked / "drape_blender"), "DRAPE_ISA": path,
+                        **openblas_as(cpu)})
     native = np.load(native_out.with_suffix(".npz"))
     for name in ("one", "many", "rgb", "alpha", "maps"):
         if cpu == "Haswell":

@@ -16,6 +16,7 @@ import pytest
 
 import drape
 from drape import procedural
+from drape.atomic import PARTIAL
 from drape.farm import plan as farm_plan
 from drape.farm import shots, tasks
 
@@ -64,7 +65,8 @@ def outputs_of(out: Path) -> dict:
     """Every output's content by path relative to `out`: arrays for latents, bytes for frames."""
     found = {}
     for path in sorted(out.rglob("*")):
-        if path.is_file() and not path.name.startswith(".done-"):
+        # A killed worker may leave its temporary file (atomic.PARTIAL in the name) behind: not an output.
+        if path.is_file() and not path.name.startswith(".done-") and PARTIAL not in path.name:
             key = str(path.relative_to(out))
             if path.suffix == ".npz":
                 with np.load(path) as data:

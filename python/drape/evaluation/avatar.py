@@ -4,7 +4,7 @@ For every capture and camera group (held-out cameras, never trained on; training
 PSNR and SSIM over the character's mask, over the garment's region (the simulated skirt's
 triangles projected into the camera) and over the rest of the mask (the body), for the avatar's
 decoder driven by
-  (i)   the latents extracted from the capture's frontal view (the upper bound),
+  (i)   the latents extracted from the capture (its extractor's, the upper bound),
   (ii)  the latents its dynamics model rolls out from the pose alone,
   (iii) the static rest latent z_ref,
 and (iv) the same decoder architecture trained without a latent (`train-avatar --pose-only`,

@@ -11,6 +11,11 @@ simulation, whose mesh is the proxy's own grid (studio/garment.py, avatar_templa
 Gaussian's point on it is known. It gives the decoder the garment's large displacements, which
 image gradients alone move a Gaussian toward only as far as its footprint reaches.
 
+With `Schedule.rollout_share`, that share of the views is conditioned on the dynamics' rollout
+over the capture's motion (from z_ref at rest, as an artist's rollout starts) instead of z*,
+against the same targets: the decoder learns what to draw from the latents it will be given,
+and, where they are wrong, to lean on the pose.
+
 LPIPS needs pretrained VGG/AlexNet weights, which cannot be downloaded here; D-SSIM (as 3DGS
 uses) stands in for the perceptual term. Held-out cameras (the capture's `held_out` flag) are
 never rendered in training; each capture's first `train_fraction` of frames trains (the rest is
@@ -54,6 +59,7 @@ class Schedule:
     seed: int = 0
     pose_only: bool = False      # the paper's baseline: the same decoder without the latent (z = 0)
     garment: float = 0.0         # λg: weight of the garment term (metres), 0 for none
+    rollout_share: float = 0.0   # share of views conditioned on the dynamics' rollout, not on z*
 
 
 @dataclass
@@ -66,6 +72,7 @@ class AvatarData:
     joint_positions: list  # per capture (T, J, 3)
     splits: list           # frames [0, split) train
     rig: _core.Rig         # the template rig (body + garment proxy)
+    rolled: list = field(default_factory=list)  # per capture (T, d_z): the dynamics' rollout from rest, if given
     garment: dict = field(default_factory=dict)  # per UV size, garment_correspondence's result
     _images: dict = field(default_factory=dict)
 
@@ -82,8 +89,10 @@ class AvatarData:
         return torch.tensor(rgb, dtype=torch.float32) / 255.0, torch.tensor(mask, dtype=torch.float32)
 
 
-def prepare(data: TrainingData) -> AvatarData:
-    """The avatar's view of the dynamics trainer's data (same captures, latents and splits)."""
+def prepare(data: TrainingData, dynamics=None) -> AvatarData:
+    """The avatar's view of the dynamics trainer's data (same captures, latents and splits), and
+    with `dynamics` (a models LatentRollout) each capture's latents rolled out from z_ref over
+    its motion, as an artist's rollout gives them to the decoder."""
     from ..dataset import load_capture
 
     if data.rig is None:
@@ -100,6 +109,11 @@ def prepare(data: TrainingData) -> AvatarData:
         rot, pos = _core.posed_joints(rig, motion)
         out.joint_rotations.append(rot.astype(np.float32))
         out.joint_positions.append(pos.astype(np.float32))
+    if dynamics is not None:
+        with torch.inference_mode():
+            for s in data.sequences:
+                z, _ = dynamics(torch.as_tensor(s.features)[None], dynamics.z_ref[None])
+                out.rolled.append(z[0].numpy())
     return out
 
 
@@ -182,9 +196,10 @@ class Diverged(Exception):
     """The Gaussians left float range (train() reports it with the iteration)."""
 
 
-def view_loss(model, data: AvatarData, capture: int, frame: int, camera, schedule: Schedule):
-    """The loss of one frame seen by one camera, and the rendered image with its target."""
-    z = torch.from_numpy(data.latents[capture][frame][None])
+def view_loss(model, data: AvatarData, capture: int, frame: int, camera, schedule: Schedule, rolled: bool = False):
+    """The loss of one frame seen by one camera, and the rendered image with its target;
+    `rolled`: conditioned on the dynamics' rollout (AvatarData.rolled) instead of z*."""
+    z = torch.from_numpy((data.rolled if rolled else data.latents)[capture][frame][None])
     if schedule.pose_only:
         z = torch.zeros_like(z)
     g = model(torch.from_numpy(data.pose_inputs[capture][frame][None]), z,
@@ -204,13 +219,16 @@ def view_loss(model, data: AvatarData, capture: int, frame: int, camera, schedul
 def save_checkpoint(path, model, opt, iteration, config, schedule):
     with replacing(path) as partial:
         torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "iteration": iteration,
-                    "config": config.to_dict(), "pose_only": schedule.pose_only}, partial)
+                    "config": config.to_dict(), "pose_only": schedule.pose_only, "garment": schedule.garment,
+                    "rollout_share": schedule.rollout_share}, partial)
 
 
 def train(data: AvatarData, config: DecoderConfig, schedule: Schedule = Schedule(), progress=print,
           checkpoint: str | None = None, resume: bool = False, checkpoint_every: int = 100) -> tuple:
     """Trains a GaussianAvatar; returns it and the loss history. With `checkpoint`, the state is
     saved every `checkpoint_every` iterations (atomically) and `resume` continues from it."""
+    if schedule.rollout_share > 0 and not data.rolled:
+        raise _core.DrapeError("a rollout share needs the dynamics' rollouts: prepare(data, dynamics)")
     model = init_avatar(config, data.rig, schedule.seed)
     opt = _optimizer(model, schedule.rates)
     start = 0
@@ -218,6 +236,9 @@ def train(data: AvatarData, config: DecoderConfig, schedule: Schedule = Schedule
         state = torch.load(checkpoint, weights_only=True)
         if state["config"] != config.to_dict() or state["pose_only"] != schedule.pose_only:
             raise _core.DrapeError(f"{checkpoint}: a checkpoint of another decoder config; remove it or change --config")
+        if (state.get("garment", 0.0), state.get("rollout_share", 0.0)) != (schedule.garment, schedule.rollout_share):
+            raise _core.DrapeError(f"{checkpoint}: a checkpoint of another --garment-weight or --rollout-share; "
+                                   "remove it or give the same")
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         start = state["iteration"]
@@ -234,8 +255,9 @@ def train(data: AvatarData, config: DecoderConfig, schedule: Schedule = Schedule
         total, scores = 0.0, []
         for k in rng.choice(len(views), size=schedule.views_per_step, replace=len(views) < schedule.views_per_step):
             c, f, cam = views[k]
+            rolled = schedule.rollout_share > 0 and bool(rng.random() < schedule.rollout_share)
             try:
-                loss, rgb, target = view_loss(model, data, c, f, cam, schedule)
+                loss, rgb, target = view_loss(model, data, c, f, cam, schedule, rolled)
             except Diverged:
                 total = float("nan")
                 break
@@ -283,31 +305,36 @@ def decoder_config(spec: str, joints: int, latent_dim: int) -> DecoderConfig:
 
 def train_avatar_file(captures, out: str, *, config: str = "small", schedule: Schedule = Schedule(),
                       dynamics: str | None = None, dynamics_iterations: int = 300, train_fraction: float = 0.7,
-                      checkpoint: str | None = None, resume: bool = False, extractor: str = "masked_crop",
+                      checkpoint: str | None = None, resume: bool = False, extractor: str | None = None,
                       command: str = "", progress=print) -> dict:
     """`drape train-avatar`: latents of the captures (in the latent space of `dynamics`, a trained
-    avatar file, when given; else fitted here to the `extractor`'s features and the dynamics
-    trained too), the avatar trained, all written to one avatar file. Returns figures for the
-    report."""
+    avatar file, when given; else fitted here to the `extractor`'s features, masked_crop unless
+    named, and the dynamics trained too), the avatar trained, all written to one avatar file.
+    Returns figures for the report."""
     from ..avatar import load as load_avatar
     from ..models import dynamics as dynamics_model
     from ..models.gaussian_avatar import core_model
     from . import dynamics as training
 
+    if schedule.rollout_share > 0 and schedule.pose_only:
+        raise _core.DrapeError("a pose-only decoder reads no latent: --rollout-share needs one")
     space, dynamics_note = None, ""
     if dynamics is not None:
         source = load_avatar(dynamics)
         if source.latents is None or not source.trained:
             raise _core.DrapeError(f"{dynamics}: not a trained avatar file with a latent space (train-dynamics makes one)")
         space = source.latents
+        if extractor not in (None, space.extractor):
+            raise _core.DrapeError(f"{dynamics} holds {space.extractor} latents, not {extractor}: the avatar "
+                                   "keeps the latent space of its dynamics")
         dynamics_note = f"; its latent space and dynamics from {dynamics}, trained on {source.provenance.trained_on}"
-    data = training.load_training_data(captures, train_fraction, extractor=extractor, space=space)
+    data = training.load_training_data(captures, train_fraction, extractor=extractor or "masked_crop", space=space)
     if dynamics is not None:
         dyn = dynamics_model.load(dynamics)
     else:
         progress("training the latent dynamics first")
         dyn, _ = training.train(data, training.Curriculum(iterations=dynamics_iterations), progress=progress)
-    avatar_data = prepare(data)
+    avatar_data = prepare(data, dyn if schedule.rollout_share > 0 else None)
     cfg = decoder_config(config, len(avatar_data.rig.joint_names), data.space.projection.shape[0])
     progress(f"{len(avatar_data.training_views())} training views; {cfg.uv_size}x{cfg.uv_size} UV map")
     model, history = train(avatar_data, cfg, schedule, progress=progress, checkpoint=checkpoint or f"{out}.ckpt",
@@ -315,6 +342,8 @@ def train_avatar_file(captures, out: str, *, config: str = "small", schedule: Sc
     what = "pose-only baseline (no latent)" if schedule.pose_only else "decoder conditioned on the latents"
     if schedule.garment > 0:
         what += f", garment term {schedule.garment:g}"
+    if schedule.rollout_share > 0:
+        what += f", {schedule.rollout_share:.0%} of views on the dynamics' rollout"
     final = float(np.mean(history[-50:])) if history else float("nan")
     dynamics_model.export(
         dyn, out, trained=True, trained_on=", ".join(data.sources), command=command,

@@ -1,6 +1,6 @@
 #pragma once
 // The residual latent space (paper Sec. 3.2): z = (W (f - mu_f) - mu_z) / (sigma_z + eps),
-// where f is an image feature of the frontal view. Training-time only: it defines what the
+// where f is the extractor's feature of a capture frame (the frontal view's by default). Training-time only: it defines what the
 // dynamics model's latents mean and lets captures be turned into latent trajectories; rollouts
 // never need it.
 #include <map>
