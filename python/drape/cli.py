@@ -9,6 +9,7 @@ import numpy as np
 
 from . import _core
 from .gains import HELP
+from .latents import EXTRACTORS
 
 
 def _gain(text: str) -> float:
@@ -109,7 +110,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, default=5e-5, help="Adam's learning rate (default: the paper's 5e-5)")
     p.add_argument("--latent-dim", type=int, default=128)
     p.add_argument("--train-fraction", type=float, default=0.7, help="each capture's first part that trains")
-    p.add_argument("--latent-features", default="masked_crop", choices=["masked_crop", "garment_shape"],
+    p.add_argument("--latent-features", default="masked_crop", choices=sorted(EXTRACTORS),
                    help="what the latent is fitted to (python/drape/latents.py): masked_crop, the frontal "
                         "view's crop (default; the paper's frontal image); garment_shape, the simulated garment "
                         "in the character's heading frame")
@@ -129,7 +130,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="a trained avatar file whose dynamics and latent space to keep (default: train them here)")
     p.add_argument("--dynamics-iterations", type=int, default=300)
     p.add_argument("--train-fraction", type=float, default=0.7, help="each capture's first part that trains")
-    p.add_argument("--latent-features", default=None, choices=["masked_crop", "garment_shape"],
+    p.add_argument("--latent-features", default=None, choices=sorted(EXTRACTORS),
                    help="what the latent is fitted to, as for train-dynamics (default masked_crop; with "
                         "--dynamics, that file's latent space)")
     p.add_argument("--checkpoint", default=None, help="where to keep the training state (default OUT.ckpt)")
@@ -260,8 +261,6 @@ def _train_avatar(args) -> int:
         raise _core.DrapeError("--garment-weight must be 0 or more")
     if not 0 <= args.rollout_share <= 1:
         raise _core.DrapeError("--rollout-share must lie in 0-1")
-    if args.rollout_share > 0 and args.pose_only:
-        raise _core.DrapeError("a pose-only decoder reads no latent: --rollout-share needs one")
     rates = {k: v * args.lr for k, v in training.DEFAULT_RATES.items()}
     schedule = training.Schedule(iterations=args.iterations, views_per_step=args.views, rates=rates, seed=args.seed,
                                  pose_only=args.pose_only, garment=args.garment_weight,

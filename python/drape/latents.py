@@ -1,8 +1,7 @@
 """The residual latent (paper §3.2): an extractor's features of each capture frame (the frontal
-view's by default), then PCA over the
-training frames, the components scaled by one common factor so that a latent's mean square is 1
-per dimension. z_ref is the first training frame's latent; the training latents form the latent
-bank.
+view's by default), then PCA over the training frames, the components scaled by one common
+factor so that a latent's mean square is 1 per dimension. z_ref is the first training frame's
+latent; the training latents form the latent bank.
 
 The components keep their relative spread (the first few, the skirt's swing, several units; the
 last, mostly the checker's aliasing, a fraction of one) so that a latent error weighs what it

@@ -1,8 +1,8 @@
 #pragma once
 // The residual latent space (paper Sec. 3.2): z = (W (f - mu_f) - mu_z) / (sigma_z + eps),
-// where f is the extractor's feature of a capture frame (the frontal view's by default). Training-time only: it defines what the
-// dynamics model's latents mean and lets captures be turned into latent trajectories; rollouts
-// never need it.
+// where f is the extractor's feature of a capture frame (the frontal view's by default).
+// Training-time only: it defines what the dynamics model's latents mean and lets captures be
+// turned into latent trajectories; rollouts never need it.
 #include <map>
 #include <string>
 
